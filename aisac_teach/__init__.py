@@ -1,0 +1,43 @@
+"""aisac-teach: a teaching kit for UAV-enabled adaptable ISAC.
+
+Reproduces C. Deng, X. Fang, X. Wang, "Beamforming Design and Trajectory
+Optimization for UAV-Empowered Adaptable Integrated Sensing and
+Communication" (IEEE TWC 2023).
+"""
+
+from .channels import Channels, channels, elevation_angle, steering_vector
+from .errors import InfeasibleError
+from .geometry import Scenario, drop_ues
+from .metrics import Beams, Metrics, evaluate
+from .params import PARAMETER_SOURCES, SystemParams
+from .schedules import (
+    POLICY_NAMES,
+    aisac_schedule,
+    aisac_trace,
+    sensing_schedule,
+    sensing_slots,
+    target_range_profile,
+)
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Beams",
+    "Channels",
+    "InfeasibleError",
+    "Metrics",
+    "PARAMETER_SOURCES",
+    "POLICY_NAMES",
+    "Scenario",
+    "SystemParams",
+    "aisac_schedule",
+    "aisac_trace",
+    "channels",
+    "drop_ues",
+    "elevation_angle",
+    "evaluate",
+    "sensing_schedule",
+    "sensing_slots",
+    "steering_vector",
+    "target_range_profile",
+]

@@ -1,0 +1,281 @@
+"""System parameters of the UAV-enabled AISAC model (Section IV of the paper).
+
+Every quantity carries its unit in its name (``_db``, ``_dbm``, ``_m``, ``_s``,
+``_hz``, ``_mps``); the linear values the model uses are derived properties, so
+there is one source of truth per quantity.  Parameters the paper does not print
+are documented defaults (see :data:`PARAMETER_SOURCES` and the book's
+assumptions chapter).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import numbers
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["SystemParams", "PARAMETER_SOURCES", "UL_QOS_READINGS", "db_to_linear", "dbm_to_w"]
+
+UL_QOS_READINGS = ("echo", "clean")
+
+#: Altitude, UE seed, threshold reading and ``ul_qos`` picked by
+#: :func:`aisac_teach.calibration.calibrate_defaults`; see that function and the
+#: assumptions chapter for the search that chose them.
+CALIBRATED_ALTITUDE_M = 200.0
+CALIBRATED_UE_SEED = 1
+CALIBRATED_UL_QOS = "clean"
+#: The communication thresholds "0.3 dB" read as the linear ratio 0.3.
+CALIBRATED_COMM_SINR_MIN_DB = 10.0 * math.log10(0.3)
+
+
+def db_to_linear(value_db):
+    """Power ratio in dB -> linear ratio."""
+    return 10.0 ** (np.asarray(value_db, dtype=float) / 10.0)
+
+
+def dbm_to_w(value_dbm):
+    """Power in dBm -> watts."""
+    return 10.0 ** ((np.asarray(value_dbm, dtype=float) - 30.0) / 10.0)
+
+
+def _check_int(name, value, low, high=None):
+    rng = f"[{low}, {high}]" if high is not None else f">= {low}"
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise ValueError(f"{name} must be an integer in {rng}, got {value!r}")
+    if value < low or (high is not None and value > high):
+        raise ValueError(f"{name} must be an integer in {rng}, got {value!r}")
+
+
+def _check_real(name, value, low=-math.inf, high=math.inf, low_open=False, high_open=False):
+    lo_b, hi_b = ("(" if low_open else "["), (")" if high_open else "]")
+    rng = f"{lo_b}{low}, {high}{hi_b}"
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
+        raise ValueError(f"{name} must be a finite real number in {rng}, got {value!r}")
+    too_low = value <= low if low_open else value < low
+    too_high = value >= high if high_open else value > high
+    if too_low or too_high:
+        raise ValueError(f"{name} must be in {rng}, got {value!r}")
+
+
+def _check_point(name, point, area_m):
+    try:
+        arr = np.asarray(point, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be an (x, y) pair of metres, got {point!r}") from None
+    if arr.shape != (2,) or not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be an (x, y) pair of finite metres, got {point!r}")
+    if np.any(arr < 0) or np.any(arr > area_m):
+        raise ValueError(f"{name} must lie inside the area [0, {area_m}] x [0, {area_m}] m, got {point!r}")
+
+
+@dataclass(frozen=True)
+class SystemParams:
+    """All inputs of one AISAC scenario except the UE positions.
+
+    Use :meth:`paper` for the paper's values with this kit's calibrated
+    defaults, :meth:`literal` for the literal reading of the paper, and
+    ``dataclasses.replace(p, Q=8)`` to change a field (it is re-validated).
+
+    Raises
+    ------
+    ValueError
+        If any field is outside its allowed range; the message names the field.
+    """
+
+    K: int = 6  #: number of single-antenna UEs
+    Q: int = 12  #: antennas of the vertical ULA
+    N: int = 20  #: time slots in the period T
+    tau_s: float = 1.0  #: slot length tau = T / N
+    area_m: float = 1000.0  #: side of the square ground area
+    grid_n: int = 20  #: cells per side of the trajectory grid
+    altitude_m: float = CALIBRATED_ALTITUDE_M  #: H_c, not given in the paper
+    beta0_db: float = -40.0  #: channel power gain at 1 m
+    ue_power_dbm: float = 25.0  #: p_k
+    pmax_dbm: float = 37.0  #: P_max^uav
+    noise_dbm: float = -110.0  #: sigma^2 for DL, UL and sensing
+    rcs: float = 1.0  #: |sigma_j|, radar cross-section of every sensing location
+    sinr_dl_min_db: float = CALIBRATED_COMM_SINR_MIN_DB  #: gamma_th^DL
+    sinr_ul_min_db: float = CALIBRATED_COMM_SINR_MIN_DB  #: gamma_th^UL
+    sinr_sens_min_db: float = 3.0  #: gamma_th^Sens
+    processing_gain_db: float = 10.0  #: G_p, not given in the paper
+    carrier_hz: float = 2.4e9  #: f_c, not given; cancels in every trace form
+    dl_fraction: float = 0.5  #: t^DL / tau
+    echo_fraction: float = 0.5  #: t^UL,1 / (t^UL,1 + t^UL,2) when psi = 1
+    vmax_mps: float = 50.0 * math.sqrt(2.0)  #: V_max: one cell per slot incl. diagonals
+    q_start: tuple = (25.0, 525.0)  #: q_I
+    q_end: tuple = (975.0, 525.0)  #: q_F
+    sensing_locations: tuple = ((375.0, 175.0), (375.0, 725.0), (775.0, 275.0))
+    ul_qos: str = CALIBRATED_UL_QOS  #: reading of (P1c) when psi = 1: "echo" or "clean"
+
+    def __post_init__(self):
+        # Normalise point fields to tuples of floats so the dataclass stays hashable.
+        for name in ("q_start", "q_end"):
+            value = getattr(self, name)
+            _check_point(name, value, self.area_m if _finite_positive(self.area_m) else math.inf)
+            object.__setattr__(self, name, tuple(float(c) for c in value))
+        locs = self.sensing_locations
+        try:
+            locs = tuple(locs)
+        except TypeError:
+            raise ValueError(f"sensing_locations must be a sequence of (x, y) pairs, got {locs!r}") from None
+        if len(locs) < 1:
+            raise ValueError("sensing_locations must hold at least one (x, y) pair (J >= 1)")
+        area = self.area_m if _finite_positive(self.area_m) else math.inf
+        for j, loc in enumerate(locs):
+            _check_point(f"sensing_locations[{j}]", loc, area)
+        object.__setattr__(self, "sensing_locations", tuple(tuple(float(c) for c in loc) for loc in locs))
+        self._validate()
+
+    def _validate(self):
+        _check_int("K", self.K, 1, 64)
+        _check_int("Q", self.Q, 1, 256)
+        _check_int("N", self.N, 1, 10_000)
+        _check_real("tau_s", self.tau_s, 0.0, math.inf, low_open=True)
+        _check_real("area_m", self.area_m, 0.0, math.inf, low_open=True)
+        _check_int("grid_n", self.grid_n, 1, 1000)
+        _check_real("altitude_m", self.altitude_m, 0.0, math.inf, low_open=True)
+        _check_real("beta0_db", self.beta0_db, -200.0, 0.0)
+        _check_real("ue_power_dbm", self.ue_power_dbm, -100.0, 100.0)
+        _check_real("pmax_dbm", self.pmax_dbm, -100.0, 100.0)
+        _check_real("noise_dbm", self.noise_dbm, -250.0, 50.0)
+        _check_real("rcs", self.rcs, 0.0, math.inf, low_open=True)
+        _check_real("sinr_dl_min_db", self.sinr_dl_min_db, -100.0, 100.0)
+        _check_real("sinr_ul_min_db", self.sinr_ul_min_db, -100.0, 100.0)
+        _check_real("sinr_sens_min_db", self.sinr_sens_min_db, -100.0, 100.0)
+        _check_real("processing_gain_db", self.processing_gain_db, -100.0, 100.0)
+        _check_real("carrier_hz", self.carrier_hz, 0.0, math.inf, low_open=True)
+        _check_real("dl_fraction", self.dl_fraction, 0.0, 1.0, low_open=True, high_open=True)
+        _check_real("echo_fraction", self.echo_fraction, 0.0, 1.0)
+        _check_real("vmax_mps", self.vmax_mps, 0.0, math.inf, low_open=True)
+        if self.ul_qos not in UL_QOS_READINGS:
+            raise ValueError(f"ul_qos must be one of {UL_QOS_READINGS}, got {self.ul_qos!r}")
+
+    # ----- constructors -------------------------------------------------
+    @classmethod
+    def paper(cls, **changes) -> "SystemParams":
+        """The paper's Section IV values with this kit's calibrated defaults.
+
+        Altitude, communication thresholds (0.3 read as a linear ratio) and
+        ``ul_qos`` come from :func:`aisac_teach.calibration.calibrate_defaults`.
+        Keyword arguments replace fields.
+        """
+        return dataclasses.replace(cls(), **changes)
+
+    @classmethod
+    def literal(cls, **changes) -> "SystemParams":
+        """The paper read literally: H_c = 100 m, thresholds 0.3 dB, ``ul_qos='echo'``."""
+        return dataclasses.replace(
+            cls(), altitude_m=100.0, sinr_dl_min_db=0.3, sinr_ul_min_db=0.3, ul_qos="echo", **changes
+        )
+
+    # ----- derived quantities -------------------------------------------
+    @property
+    def J(self) -> int:
+        """Number of sensing locations."""
+        return len(self.sensing_locations)
+
+    @property
+    def period_s(self) -> float:
+        """Service period T = N tau."""
+        return self.N * self.tau_s
+
+    @property
+    def cell_m(self) -> float:
+        """Side of one grid cell."""
+        return self.area_m / self.grid_n
+
+    @property
+    def beta0(self) -> float:
+        return float(db_to_linear(self.beta0_db))
+
+    @property
+    def ue_power_w(self) -> float:
+        return float(dbm_to_w(self.ue_power_dbm))
+
+    @property
+    def pmax_w(self) -> float:
+        return float(dbm_to_w(self.pmax_dbm))
+
+    @property
+    def noise_w(self) -> float:
+        return float(dbm_to_w(self.noise_dbm))
+
+    @property
+    def sinr_dl_min(self) -> float:
+        return float(db_to_linear(self.sinr_dl_min_db))
+
+    @property
+    def sinr_ul_min(self) -> float:
+        return float(db_to_linear(self.sinr_ul_min_db))
+
+    @property
+    def sinr_sens_min(self) -> float:
+        return float(db_to_linear(self.sinr_sens_min_db))
+
+    @property
+    def processing_gain(self) -> float:
+        return float(db_to_linear(self.processing_gain_db))
+
+    @property
+    def max_step_m(self) -> float:
+        """Largest horizontal move in one slot, V_max tau (constraint (Pf) without the square)."""
+        return self.vmax_mps * self.tau_s
+
+    def durations_s(self, psi: int) -> tuple[float, float, float]:
+        """(t^DL, t^UL,1, t^UL,2) of a slot with sensing indicator ``psi`` (eq. (5)).
+
+        With psi = 0 no echo overlaps the UL, so t^UL,1 = 0 and the whole UL
+        stage is echo-free.
+        """
+        psi = _check_psi(psi)
+        t_dl = self.dl_fraction * self.tau_s
+        t_ul = self.tau_s - t_dl
+        t_ul1 = self.echo_fraction * t_ul if psi else 0.0
+        return t_dl, t_ul1, t_ul - t_ul1
+
+    def rate_weights(self, psi: int) -> np.ndarray:
+        """The factors t / (tau/2) in front of each log2 of eq. (5): (DL, UL1, UL2)."""
+        return np.asarray(self.durations_s(psi)) / (self.tau_s / 2.0)
+
+
+def _finite_positive(x) -> bool:
+    return isinstance(x, numbers.Real) and not isinstance(x, bool) and math.isfinite(x) and x > 0
+
+
+def _check_psi(psi) -> int:
+    if isinstance(psi, (bool, np.bool_)):
+        return int(psi)
+    if isinstance(psi, numbers.Integral) and int(psi) in (0, 1):
+        return int(psi)
+    raise ValueError(f"psi must be 0 or 1, got {psi!r}")
+
+
+#: For each field: (unit, source, why).  Rendered in the assumptions chapter.
+PARAMETER_SOURCES = {
+    "K": ("-", "paper", "6 UEs placed uniformly at random"),
+    "Q": ("-", "paper", "12-antenna vertical ULA"),
+    "N": ("-", "paper", "N = 20 slots"),
+    "tau_s": ("s", "paper", "tau = 1 s, so T = 20 s"),
+    "area_m": ("m", "paper", "1 km x 1 km area"),
+    "grid_n": ("-", "paper", "20 x 20 grid (50 m cells)"),
+    "altitude_m": ("m", "default (calibrated)", "H_c is not given; chosen so that start and end are feasible for psi in {0, 1} and most cells are"),
+    "beta0_db": ("dB", "paper", "beta_0 = -40 dB at 1 m"),
+    "ue_power_dbm": ("dBm", "paper", "p_k = 25 dBm"),
+    "pmax_dbm": ("dBm", "paper", "P_max = 37 dBm"),
+    "noise_dbm": ("dBm", "paper", "sigma^2 = -110 dBm for DL, UL and sensing"),
+    "rcs": ("-", "paper", "sigma_j = 1"),
+    "sinr_dl_min_db": ("dB", "default (calibrated)", "printed as 0.3 dB; read as the linear ratio 0.3 (-5.23 dB)"),
+    "sinr_ul_min_db": ("dB", "default (calibrated)", "printed as 0.3 dB; read as the linear ratio 0.3 (-5.23 dB)"),
+    "sinr_sens_min_db": ("dB", "paper", "gamma_th^Sens = 3 dB"),
+    "processing_gain_db": ("dB", "default", "G_p is not given"),
+    "carrier_hz": ("Hz", "default", "f_c is not given; its phase cancels in every trace form"),
+    "dl_fraction": ("-", "default", "t^DL = tau/2"),
+    "echo_fraction": ("-", "default", "with psi = 1, t^UL,1 = t^UL,2 = tau/4"),
+    "vmax_mps": ("m/s", "default", "50 sqrt(2) m/s: one cell per slot including diagonals"),
+    "q_start": ("m", "paper", "q_I = (25, 525)"),
+    "q_end": ("m", "paper", "q_F = (975, 525)"),
+    "sensing_locations": ("m", "paper", "(375, 175), (375, 725), (775, 275)"),
+    "ul_qos": ("-", "default (calibrated)", "(P1c) with psi = 1: 'echo' constrains the echo-overlapped SINR, 'clean' only the echo-free one"),
+}

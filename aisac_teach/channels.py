@@ -1,4 +1,4 @@
-"""Steering vectors and channels of the vertical ULA (eqs. (2) and (6) of the paper)."""
+"""Steering vectors and channels of the vertical ULA (eqs. (2) and (7) of the paper)."""
 
 from __future__ import annotations
 
@@ -44,7 +44,7 @@ class Channels:
     h : (K, Q) complex
         UE channels h_k = sqrt(beta0 / d_k^2) a(theta_k), DL = UL (eq. (2)).
     G : (J, Q, Q) complex
-        Sensing channels G_j = alpha_j b_j b_j^H e^{-j 2 pi f_c tau_j} (eq. (6)).
+        Sensing channels G_j = alpha_j b_j b_j^H e^{-j 2 pi f_c tau_j} (eq. (7)).
     b : (J, Q) complex
         Sensing steering vectors b(theta_j).
     alpha : (J,) float
@@ -65,7 +65,7 @@ class Channels:
 def channels(scenario: Scenario, q) -> Channels:
     """UE and sensing channels with the UAV at horizontal position ``q`` (metres).
 
-    Implements eq. (2) for h_k and eq. (6) for G_j, with tau_j = 2 d_j / c.
+    Implements eq. (2) for h_k and eq. (7) for G_j, with tau_j = 2 d_j / c.
     """
     p = scenario.params
     q = np.asarray(q, dtype=float)

@@ -1,7 +1,7 @@
 """Beamformers in covariance form and every SINR, rate and constraint of problem P2.
 
-The SINRs are the covariance (trace) forms of problem P2: symbols are
-independent, so interference powers add (``sum_i tr(H_k W_i)``).  Eq. (4) as
+The SINRs are the covariance (trace) forms of problem P2 (eq. (12)): symbols are
+independent, so interference powers add (``sum_i tr(H_k W_i)``).  The SINR definitions below eq. (5) (and eq. (9)) as
 printed writes coherent ``|sum ...|^2`` terms; the book's errata page explains
 why the trace forms are the right reading.
 """
@@ -96,7 +96,7 @@ class Beams:
 class Metrics:
     """Every quantity of one slot, computed by :func:`evaluate`.
 
-    SINRs are linear ratios; rates are bit/s/Hz per UE (eq. (5)); ``throughput``
+    SINRs are linear ratios; rates are bit/s/Hz per UE (eq. (6)); ``throughput``
     is the slot's sum rate ``sum_k (R_k^DL + R_k^UL)``.
     ``violations`` names every failed constraint; ``feasible`` is its emptiness.
     """
@@ -128,7 +128,7 @@ def _ratio_db(x):
 
 
 def evaluate(scenario: Scenario, q, beams: Beams, psi: int) -> Metrics:
-    """SINRs (eqs. (4), (7) in the trace forms of P2), rates (eq. (5)) and constraints (P1a-P1d).
+    """SINRs (eqs. (5) and (9) in the trace forms of P2), rates (eq. (6)) and constraints (P1a)-(P1d), i.e. (11a)-(11d).
 
     Parameters
     ----------

@@ -224,7 +224,7 @@ class SystemParams:
         return self.vmax_mps * self.tau_s
 
     def durations_s(self, psi: int) -> tuple[float, float, float]:
-        """(t^DL, t^UL,1, t^UL,2) of a slot with sensing indicator ``psi`` (eq. (5)).
+        """(t^DL, t^UL,1, t^UL,2) of a slot with sensing indicator ``psi`` (eq. (6)).
 
         With psi = 0 no echo overlaps the UL, so t^UL,1 = 0 and the whole UL
         stage is echo-free.
@@ -236,7 +236,7 @@ class SystemParams:
         return t_dl, t_ul1, t_ul - t_ul1
 
     def rate_weights(self, psi: int) -> np.ndarray:
-        """The factors t / (tau/2) in front of each log2 of eq. (5): (DL, UL1, UL2)."""
+        """The factors t / (tau/2) in front of each log2 of eq. (6): (DL, UL1, UL2)."""
         return np.asarray(self.durations_s(psi)) / (self.tau_s / 2.0)
 
 

@@ -1,0 +1,138 @@
+"""Closed-form receive beamformers: the exact solutions of the V and U subproblems.
+
+The paper solves the UL receive beamforming (P6, eq. (18)) by the quadratic
+transform and SDR, and the sensing receive beamforming (P10, eq. (26)) as an
+SDP feasibility problem.  Both have closed forms, because every SINR a
+receiver affects is a ratio of quadratic forms in that receiver alone with a
+rank-one numerator:
+
+* sensing: ``G_j S G_j^H = |alpha_j|^2 (b_j^H S b_j) b_j b_j^H``, so
+  ``u_j ~ C_j^{-1} b_j`` (MVDR) maximises SINR_j exactly;
+* UL with psi = 0: ``v_k ~ C_k^{-1} h_k`` maximises the only UL SINR of UE k;
+* UL with psi = 1: UE k's rate ``w1 log(1 + SINR_echo) + w2 log(1 + SINR_clean)``
+  depends on two quadratic forms ``v^H B_echo v`` and ``v^H B_clean v`` at
+  ``v^H h_k = 1``.  Minimising two convex quadratics under one linear constraint,
+  every Pareto-optimal v is ``(lam B_echo + (1 - lam) B_clean)^{-1} h_k`` for some
+  lam in [0, 1]; a search over lam finds the optimum (and the best v that meets
+  the UL QoS).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .channels import Channels
+from .params import _check_psi
+
+__all__ = [
+    "echo_covariance",
+    "ul_interference_covariances",
+    "sensing_interference_covariances",
+    "ul_combiners",
+    "sensing_combiners",
+    "mvdr",
+]
+
+#: Grid over the Pareto weight lam for psi = 1 (refined around the best point).
+_LAM_GRID = np.linspace(0.0, 1.0, 33)
+
+
+def mvdr(C, a) -> np.ndarray:
+    """Unit-norm MVDR directions ``C^{-1} a / ||C^{-1} a||`` for stacks C (n, Q, Q), a (n, Q)."""
+    x = np.linalg.solve(C, a[..., None])[..., 0]
+    return x / np.linalg.norm(x, axis=-1, keepdims=True)
+
+
+def echo_covariance(ch: Channels, S) -> np.ndarray:
+    """``E = sum_j G_j S G_j^H``: the echo seen by a UL combiner, v^H E v (Phi^UL with xi = 1).
+
+    ``tr(G_j^H V G_j S) = v^H G_j S G_j^H v`` for V = v v^H.
+    """
+    return np.einsum("jab,bc,jdc->ad", ch.G, S, ch.G.conj(), optimize=True)
+
+
+def ul_interference_covariances(params, ch: Channels, S, psi: int):
+    """Interference-plus-noise matrices of each UE's UL combiner.
+
+    Returns ``(B_clean, B_echo)``, each (K, Q, Q):
+    ``B_clean[k] = sum_{i != k} p_i h_i h_i^H + sigma^2 I`` and ``B_echo[k] = B_clean[k] + psi E``
+    with ``S = sum_k W_k + sum_j R_j`` the DL transmit covariance.
+    """
+    h, pk, Q = ch.h, params.ue_power_w, params.Q
+    Hs = pk * h[:, :, None] * h[:, None, :].conj()
+    total = Hs.sum(axis=0) + params.noise_w * np.eye(Q)
+    B_clean = total[None] - Hs
+    B_echo = B_clean + (echo_covariance(ch, S)[None] if psi else 0.0)
+    return B_clean, B_echo
+
+
+def sensing_interference_covariances(params, ch: Channels, W_sum, R, psi: int) -> np.ndarray:
+    """``C_j = sum_{i != j} G_i (psi R_i + sum_k W_k) G_i^H + sigma^2 I`` for each j, shape (J, Q, Q)."""
+    T = W_sum[None] + psi * R
+    GTG = np.einsum("iab,ibc,idc->iad", ch.G, T, ch.G.conj(), optimize=True)
+    return GTG.sum(axis=0)[None] - GTG + params.noise_w * np.eye(params.Q)[None]
+
+
+def sensing_combiners(params, ch: Channels, W_sum, R, psi: int = 1) -> np.ndarray:
+    """MVDR sensing combiners ``u_j ~ C_j^{-1} b_j`` (unit norm), shape (J, Q).
+
+    Each maximises its own sensing SINR (eq. (9), P2 form) exactly, and U appears
+    nowhere else in P2, so this solves P10 whenever P10 is feasible.
+    """
+    return mvdr(sensing_interference_covariances(params, ch, W_sum, R, psi), ch.b)
+
+
+def _quad(B, v):
+    return np.einsum("...a,...ab,...b->...", v.conj(), B, v).real
+
+
+def ul_combiners(params, ch: Channels, S, psi: int, qos: str | None = None) -> np.ndarray:
+    """UL combiners v_k (unit norm, shape (K, Q)) that maximise each UE's UL rate.
+
+    Parameters
+    ----------
+    S : (Q, Q) DL transmit covariance ``sum_k W_k + psi sum_j R_j`` (the echo source).
+    psi : sensing indicator.
+    qos : ``"echo"`` or ``"clean"``: with psi = 1, which UL SINR must meet
+        ``params.sinr_ul_min`` (default ``params.ul_qos``).  Where no combiner on
+        the Pareto front meets it, the one closest to it is returned (the caller's
+        :func:`~aisac_teach.metrics.evaluate` reports the violation).
+
+    Notes
+    -----
+    psi = 0: the exact MVDR ``C_k^{-1} h_k``.  psi = 1: UE k's rate is
+    ``w1 log2(1 + p/(v^H B_echo v)) + w2 log2(1 + p/(v^H B_clean v))`` with
+    ``v^H h_k = 1``; the maximiser lies on the Pareto front
+    ``v(lam) ~ (lam B_echo + (1 - lam) B_clean)^{-1} h_k``, searched over lam.
+    """
+    psi = _check_psi(psi)
+    B_clean, B_echo = ul_interference_covariances(params, ch, S, psi)
+    h = ch.h
+    if not psi:
+        return mvdr(B_clean, h)
+    qos = params.ul_qos if qos is None else qos
+    w_dl, w1, w2 = params.rate_weights(psi)
+    pk, th = params.ue_power_w, params.sinr_ul_min
+    lam = _LAM_GRID
+    best = None
+    for _ in range(2):  # coarse grid, then a finer grid around the best lam per UE
+        if best is not None:
+            step = lam[1] - lam[0] if lam.ndim == 1 else lam[0, 1] - lam[0, 0]
+            centre = best_lam
+            lam = np.clip(centre[:, None] + np.linspace(-step, step, 17)[None, :], 0.0, 1.0)
+        L = lam if lam.ndim == 2 else np.broadcast_to(lam, (params.K, lam.size))
+        B = L[:, :, None, None] * B_echo[:, None] + (1 - L)[:, :, None, None] * B_clean[:, None]
+        v = np.linalg.solve(B, np.broadcast_to(h[:, None, :, None], B.shape[:-1] + (1,)))[..., 0]
+        g = np.abs(np.einsum("kla,ka->kl", v.conj(), h)) ** 2
+        s_echo = pk * g / _quad(B_echo[:, None], v)
+        s_clean = pk * g / _quad(B_clean[:, None], v)
+        rate = w1 * np.log2(1 + s_echo) + w2 * np.log2(1 + s_clean)
+        constrained = s_echo if qos == "echo" else s_clean
+        ok = constrained >= th
+        # Feasible candidates first; otherwise the one with the largest constrained SINR.
+        score = np.where(ok, rate, -np.inf)
+        idx = np.where(ok.any(axis=1), score.argmax(axis=1), constrained.argmax(axis=1))
+        rows = np.arange(params.K)
+        best_lam = L[rows, idx]
+        best = v[rows, idx]
+    return best / np.linalg.norm(best, axis=1, keepdims=True)

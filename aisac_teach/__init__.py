@@ -18,6 +18,16 @@ from .schedules import (
     sensing_slots,
     target_range_profile,
 )
+from .ratemap import BeamformingRates, MapRates, rate_map, rate_map_key, rate_map_path, rates_from_maps
+from .trajectory import (
+    SCHEMES,
+    Trajectory,
+    geometric_reach,
+    grid_moves,
+    min_moves,
+    plan_trajectory,
+    reachable_cells,
+)
 
 __version__ = "0.1.0"
 
@@ -40,4 +50,18 @@ __all__ = [
     "sensing_slots",
     "steering_vector",
     "target_range_profile",
+    # trajectories (aisac_teach.trajectory, aisac_teach.ratemap)
+    "BeamformingRates",
+    "MapRates",
+    "SCHEMES",
+    "Trajectory",
+    "geometric_reach",
+    "grid_moves",
+    "min_moves",
+    "plan_trajectory",
+    "rate_map",
+    "rate_map_key",
+    "rate_map_path",
+    "rates_from_maps",
+    "reachable_cells",
 ]

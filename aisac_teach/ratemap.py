@@ -1,0 +1,495 @@
+"""Slot throughput as a function of the UAV's cell, and whole-grid rate maps on disk.
+
+Once the sensing indicator psi_n of a slot is fixed, the beamforming problem of
+that slot (problem P2, solved by Alg. 4) depends on the UAV's position q_n only:
+channels, QoS constraints and objective are those of the cell the UAV hovers
+over.  A trajectory scheme therefore needs nothing but a *rate function*
+
+    r(ix, iy, psi) -> slot throughput in bit/s/Hz (``-inf``: the slot is infeasible),
+
+which is the "closelist" of the paper's Alg. 6 (keyed by the cell and psi).
+This module provides three of them:
+
+* :class:`BeamformingRates`: runs Alg. 4 (:func:`aisac_teach.optimize_beamforming`)
+  lazily and caches by ``(cell, psi)``, counting the runs it spent;
+* :func:`rate_map`: the whole grid for one psi, computed in parallel on local
+  processes, stored on disk under a hash of every input, resumable;
+* :class:`MapRates` / :func:`rates_from_maps`: a rate function over precomputed
+  maps (for example two :func:`rate_map` results, psi = 0 and psi = 1).
+
+References
+----------
+C. Deng, X. Fang, X. Wang, "Beamforming Design and Trajectory Optimization for
+UAV-Empowered Adaptable Integrated Sensing and Communication", IEEE TWC 2023,
+Section III-B (Algs. 5 and 6) and Section III-A (Alg. 4).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import hashlib
+import json
+import math
+import numbers
+import os
+import tempfile
+import time
+import warnings
+from collections.abc import Mapping
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InfeasibleError
+from .geometry import Scenario
+from .params import _check_psi
+
+__all__ = [
+    "METHODS",
+    "BeamformingRates",
+    "MapRates",
+    "beamforming_rate",
+    "default_cache_dir",
+    "rate_map",
+    "rate_map_key",
+    "rate_map_path",
+    "rates_from_maps",
+]
+
+#: Beamforming methods of :func:`aisac_teach.optimize_beamforming`.
+METHODS = ("paper", "fast")
+
+#: Version of the on-disk layout; part of every cache key.
+_CACHE_FORMAT = "aisac-teach-ratemap/1"
+
+_DEFAULT = object()
+
+
+# ----------------------------------------------------------------------------
+# The rate backend: one run of Alg. 4
+# ----------------------------------------------------------------------------
+def beamforming_rate(scenario: Scenario, q, psi: int, method: str = "fast") -> float:
+    """Slot throughput at UAV position ``q`` after Alg. 4, or ``-inf`` if the slot is infeasible.
+
+    Runs :func:`aisac_teach.optimize_beamforming` (imported on first use) with
+    ``allow_infeasible=True``.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    q : array_like, shape (2,)
+        UAV horizontal position in metres (a cell centre in the grid search).
+    psi : {0, 1}
+        Sensing indicator of the slot.
+    method : {"paper", "fast"}
+
+    Returns
+    -------
+    float
+        ``sum_k (R_k^DL + R_k^UL)`` in bit/s/Hz, or ``-inf`` when no beamformer
+        meets the slot's QoS constraints (P1a)-(P1c).
+    """
+    from .beamforming import optimize_beamforming  # lazy: written separately
+
+    try:
+        res = optimize_beamforming(scenario, np.asarray(q, dtype=float), psi, method=method, allow_infeasible=True)
+    except InfeasibleError:
+        return -math.inf
+    if not res.feasible:
+        return -math.inf
+    return float(res.metrics.throughput)
+
+
+def _check_method(method) -> str:
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    return method
+
+
+def _backend_name(fn) -> str:
+    return f"{getattr(fn, '__module__', '?')}.{getattr(fn, '__qualname__', type(fn).__qualname__)}"
+
+
+def _check_rate_value(value, ix, iy, psi) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"rate at cell ({ix}, {iy}), psi={psi} must be a float, got {value!r}") from None
+    if math.isnan(v) or v == math.inf:
+        raise ValueError(
+            f"rate at cell ({ix}, {iy}), psi={psi} must be a finite throughput or -inf (infeasible), got {v!r}"
+        )
+    return v
+
+
+# ----------------------------------------------------------------------------
+# Rate functions
+# ----------------------------------------------------------------------------
+class BeamformingRates:
+    """Rate function r(ix, iy, psi) backed by Alg. 4, cached by (cell, psi).
+
+    This is the closelist of Alg. 6: a cell's slot throughput depends on the
+    cell and on psi only, so each pair is optimised at most once.  Share one
+    instance between several calls of :func:`aisac_teach.plan_trajectory` to
+    share its cache; each call reports only the runs it added.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    method : {"paper", "fast"}
+        Passed to :func:`aisac_teach.optimize_beamforming`.
+    backend : callable, optional
+        ``backend(scenario, q, psi, method) -> float`` replacing
+        :func:`beamforming_rate` (for tests and what-if studies).
+
+    Attributes
+    ----------
+    cache : dict
+        ``(ix, iy, psi) -> throughput`` (``-inf`` if infeasible).
+    evaluations : int
+        Backend runs spent (cache misses).
+
+    Examples
+    --------
+    >>> rates = BeamformingRates(sc)                 # doctest: +SKIP
+    >>> rates(0, 10, 1)                              # doctest: +SKIP
+    """
+
+    def __init__(self, scenario: Scenario, method: str = "fast", backend=None):
+        if not isinstance(scenario, Scenario):
+            raise ValueError(f"scenario must be a Scenario, got {type(scenario).__name__}")
+        self.scenario = scenario
+        self.method = _check_method(method)
+        self.backend = backend
+        self.cache: dict[tuple[int, int, int], float] = {}
+        self.evaluations = 0
+
+    def __call__(self, ix, iy, psi) -> float:
+        key = (int(ix), int(iy), _check_psi(int(psi)))
+        try:
+            return self.cache[key]
+        except KeyError:
+            pass
+        fn = self.backend if self.backend is not None else beamforming_rate
+        q = self.scenario.position_of(key[0], key[1])
+        value = _check_rate_value(fn(self.scenario, q, key[2], self.method), *key)
+        self.evaluations += 1
+        self.cache[key] = value
+        return value
+
+    def __repr__(self):
+        return f"BeamformingRates(method={self.method!r}, cached={len(self.cache)}, evaluations={self.evaluations})"
+
+
+class MapRates:
+    """Rate function r(ix, iy, psi) read from precomputed maps (no Alg. 4 run).
+
+    Parameters
+    ----------
+    maps : mapping {psi: array of shape (grid_n, grid_n)}
+        ``maps[psi][ix, iy]`` is the slot throughput at cell (ix, iy), ``-inf``
+        where the slot is infeasible (as returned by :func:`rate_map`).
+    """
+
+    evaluations = 0  #: a lookup in a precomputed map spends no Alg. 4 run
+
+    def __init__(self, maps: Mapping):
+        if not isinstance(maps, Mapping) or not maps:
+            raise ValueError("maps must be a non-empty mapping {psi: (grid_n, grid_n) array}")
+        clean = {}
+        shape = None
+        for psi, m in maps.items():
+            psi = _check_psi(psi)
+            arr = np.array(m, dtype=float)
+            if arr.ndim != 2 or arr.shape[0] != arr.shape[1]:
+                raise ValueError(f"maps[{psi}] must be a square (grid_n, grid_n) array, got shape {arr.shape}")
+            if shape is not None and arr.shape != shape:
+                raise ValueError(f"all maps must have one shape, got {shape} and {arr.shape}")
+            if np.any(np.isnan(arr)) or np.any(arr == np.inf):
+                raise ValueError(f"maps[{psi}] must hold finite throughputs or -inf (infeasible), found NaN or +inf")
+            arr.setflags(write=False)
+            clean[psi], shape = arr, arr.shape
+        self.maps = clean
+        self.shape = shape
+
+    def __call__(self, ix, iy, psi) -> float:
+        try:
+            m = self.maps[int(psi)]
+        except KeyError:
+            raise ValueError(f"no rate map for psi={psi}; maps are given for psi in {sorted(self.maps)}") from None
+        return float(m[int(ix), int(iy)])
+
+    def __repr__(self):
+        return f"MapRates(psi={sorted(self.maps)}, shape={self.shape})"
+
+
+def rates_from_maps(maps: Mapping) -> MapRates:
+    """Rate function over precomputed maps ``{psi: (grid_n, grid_n) array}``; see :class:`MapRates`."""
+    return MapRates(maps)
+
+
+# ----------------------------------------------------------------------------
+# Disk cache
+# ----------------------------------------------------------------------------
+def default_cache_dir() -> Path:
+    """Where rate maps are stored unless told otherwise.
+
+    ``$AISAC_TEACH_CACHE`` if set, else ``$XDG_CACHE_HOME/aisac_teach``, else
+    ``~/.cache/aisac_teach``.
+    """
+    env = os.environ.get("AISAC_TEACH_CACHE")
+    if env:
+        return Path(env)
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    return (Path(xdg) if xdg else Path.home() / ".cache") / "aisac_teach"
+
+
+def _key_document(scenario: Scenario, psi: int, method: str, backend) -> dict:
+    import aisac_teach  # lazy: this module is imported while the package initialises
+
+    fn = backend if backend is not None else beamforming_rate
+    return {
+        "format": _CACHE_FORMAT,
+        "params": dataclasses.asdict(scenario.params),
+        "ue_positions": np.asarray(scenario.ue_positions, dtype=float).tolist(),
+        "sensing_positions": np.asarray(scenario.sensing_positions, dtype=float).tolist(),
+        "psi": int(psi),
+        "method": method,
+        "backend": _backend_name(fn),
+        "version": aisac_teach.__version__,
+    }
+
+
+def _canonical_json(doc) -> str:
+    return json.dumps(doc, sort_keys=True, separators=(",", ":"), allow_nan=False)
+
+
+def rate_map_key(scenario: Scenario, psi: int, method: str = "fast", backend=None) -> str:
+    """The cache key of a rate map: sha256 of a canonical JSON of every input that changes it.
+
+    The JSON holds ``dataclasses.asdict(scenario.params)``, the UE and sensing
+    positions, ``psi``, ``method``, the backend's qualified name,
+    ``aisac_teach.__version__`` and the cache format.
+
+    Returns
+    -------
+    str
+        64 hexadecimal digits.
+    """
+    psi = _check_psi(psi)
+    method = _check_method(method)
+    return hashlib.sha256(_canonical_json(_key_document(scenario, psi, method, backend)).encode()).hexdigest()
+
+
+def rate_map_path(scenario: Scenario, psi: int, method: str = "fast", cache_dir=_DEFAULT, backend=None) -> Path:
+    """The file that holds (or will hold) this rate map: ``<cache_dir>/ratemaps/ratemap_psi<psi>_<method>_<key>.npz``."""
+    psi = _check_psi(psi)
+    key = rate_map_key(scenario, psi, method, backend)
+    root = default_cache_dir() if cache_dir is _DEFAULT else Path(cache_dir)
+    return root / "ratemaps" / f"ratemap_psi{psi}_{method}_{key}.npz"
+
+
+def _write_payload(f, arrays: dict) -> None:
+    np.savez(f, **arrays)
+
+
+def _atomic_save(path: Path, arrays: dict) -> None:
+    """Write ``arrays`` to ``path`` so that readers see the old file or the new one, never a part.
+
+    The data go to a temporary file in the same folder, are flushed to disk and
+    then moved over ``path`` with :func:`os.replace` (atomic on POSIX and Windows).
+    """
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            _write_payload(f, arrays)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
+def _load(path: Path, key_json: str, shape) -> tuple[np.ndarray, np.ndarray] | None:
+    """(rates, done) from a cache file, or None if it is missing, unreadable or for other inputs."""
+    if not path.exists():
+        return None
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            stored_key = str(data["key"][()])
+            rates = np.array(data["rates"], dtype=float)
+            done = np.array(data["done"], dtype=bool)
+    except Exception as exc:  # a torn or foreign file: recompute, do not crash
+        warnings.warn(f"ignoring unreadable rate-map cache {path}: {exc}", RuntimeWarning, stacklevel=3)
+        return None
+    if stored_key != key_json or rates.shape != shape or done.shape != shape:
+        warnings.warn(f"ignoring rate-map cache {path}: it was written for other inputs", RuntimeWarning, stacklevel=3)
+        return None
+    return rates, done
+
+
+def _progress_bar(total, initial, desc, enabled):
+    if enabled:
+        try:
+            from tqdm.auto import tqdm
+        except ImportError:
+            pass
+        else:
+            return tqdm(total=total, initial=initial, desc=desc, unit="cell", leave=False)
+    return _NoBar()
+
+
+class _NoBar:
+    def update(self, n=1):
+        pass
+
+    def close(self):
+        pass
+
+
+def _cell_rate(fn, scenario, ix, iy, psi, method):
+    """One Alg. 4 run at cell (ix, iy): the unit of work of a worker process."""
+    q = scenario.position_of(ix, iy)
+    return ix, iy, _check_rate_value(fn(scenario, q, psi, method), ix, iy, psi)
+
+
+def _check_jobs(jobs) -> int:
+    if jobs is None:
+        return max(1, os.cpu_count() or 1)
+    if isinstance(jobs, bool) or not isinstance(jobs, numbers.Integral) or jobs < 1:
+        raise ValueError(f"jobs must be None (all cores) or an integer >= 1, got {jobs!r}")
+    return int(jobs)
+
+
+def rate_map(
+    scenario: Scenario,
+    psi: int,
+    method: str = "fast",
+    *,
+    cache_dir=_DEFAULT,
+    jobs: int | None = None,
+    progress: bool = True,
+    backend=None,
+    flush_s: float = 5.0,
+) -> np.ndarray:
+    """Slot throughput of every cell of the grid for one sensing indicator (Alg. 4 per cell).
+
+    Cells are optimised in parallel on local processes
+    (:class:`concurrent.futures.ProcessPoolExecutor`), with a progress bar when
+    ``tqdm`` is installed.  The map is stored in one ``.npz`` file per cache
+    key (:func:`rate_map_key`: a hash of the parameters, the UE and sensing
+    positions, psi, the method, the backend and the package version).  Files are
+    written atomically (temporary file, then :func:`os.replace`) and finished
+    cells are flushed every ``flush_s`` seconds, so an interrupted run (Ctrl-C,
+    a killed kernel) resumes where it stopped: finished cells are not recomputed.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    psi : {0, 1}
+        Sensing indicator used in every cell.
+    method : {"paper", "fast"}
+        Beamforming method of :func:`aisac_teach.optimize_beamforming`.
+    cache_dir : path-like or None, optional
+        Folder of the cache (default :func:`default_cache_dir`); ``None``
+        computes without reading or writing any file.
+    jobs : int, optional
+        Worker processes; default all cores.  ``jobs=1`` runs in this process.
+    progress : bool, default True
+        Show a tqdm progress bar (silently off if tqdm is not installed).
+    backend : callable, optional
+        ``backend(scenario, q, psi, method) -> float`` replacing
+        :func:`beamforming_rate`; must be picklable (a module-level function)
+        when ``jobs > 1``.  Its qualified name is part of the cache key.
+    flush_s : float, default 5.0
+        Write finished cells to the cache at most this often (seconds); 0
+        writes after every cell.
+
+    Returns
+    -------
+    ndarray, shape (grid_n, grid_n)
+        ``[ix, iy]`` -> slot throughput in bit/s/Hz; ``-inf`` where the slot is
+        infeasible.  Use with :func:`rates_from_maps`.
+
+    Raises
+    ------
+    ValueError
+        For a bad ``psi``, ``method``, ``jobs`` or ``flush_s``.
+
+    Examples
+    --------
+    >>> maps = {psi: rate_map(sc, psi) for psi in (0, 1)}         # doctest: +SKIP
+    >>> tr = plan_trajectory(sc, 1, "dp", rates=rates_from_maps(maps))  # doctest: +SKIP
+    """
+    if not isinstance(scenario, Scenario):
+        raise ValueError(f"scenario must be a Scenario, got {type(scenario).__name__}")
+    psi = _check_psi(psi)
+    method = _check_method(method)
+    jobs = _check_jobs(jobs)
+    if isinstance(flush_s, bool) or not isinstance(flush_s, numbers.Real) or not flush_s >= 0:
+        raise ValueError(f"flush_s must be a number of seconds >= 0, got {flush_s!r}")
+    fn = backend if backend is not None else beamforming_rate
+    n = scenario.params.grid_n
+    shape = (n, n)
+
+    path = None
+    key_json = _canonical_json(_key_document(scenario, psi, method, backend))
+    rates = np.full(shape, np.nan)
+    done = np.zeros(shape, dtype=bool)
+    if cache_dir is not None:
+        path = rate_map_path(scenario, psi, method, cache_dir, backend)
+        loaded = _load(path, key_json, shape)
+        if loaded is not None:
+            rates, done = loaded
+            rates[~done] = np.nan
+
+    def flush():
+        if path is not None:
+            _atomic_save(path, {"rates": rates, "done": done, "key": np.array(key_json)})
+
+    todo = [(ix, iy) for ix in range(n) for iy in range(n) if not done[ix, iy]]
+    if not todo:
+        return rates.copy()
+
+    bar = _progress_bar(n * n, n * n - len(todo), f"rate map psi={psi}", progress)
+    last_flush = time.monotonic()
+    dirty = False
+
+    def record(ix, iy, value):
+        nonlocal last_flush, dirty
+        rates[ix, iy] = value
+        done[ix, iy] = True
+        dirty = True
+        bar.update(1)
+        if time.monotonic() - last_flush >= flush_s:
+            flush()
+            last_flush, dirty = time.monotonic(), False
+
+    try:
+        if jobs == 1 or len(todo) == 1:
+            for ix, iy in todo:
+                record(*_cell_rate(fn, scenario, ix, iy, psi, method))
+        else:
+            ex = ProcessPoolExecutor(max_workers=min(jobs, len(todo)))
+            try:
+                pending = {ex.submit(_cell_rate, fn, scenario, ix, iy, psi, method) for ix, iy in todo}
+                while pending:
+                    finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+                    failed = [fut for fut in finished if fut.exception() is not None]
+                    for fut in finished:
+                        if fut.exception() is None:
+                            record(*fut.result())
+                    if failed:  # keep what finished, then stop (the cache lets a rerun resume)
+                        raise failed[0].exception()
+            finally:
+                ex.shutdown(wait=True, cancel_futures=True)
+    finally:
+        bar.close()
+        if dirty:
+            flush()
+    return rates.copy()

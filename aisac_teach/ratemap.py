@@ -33,6 +33,7 @@ import json
 import math
 import numbers
 import os
+import pickle
 import tempfile
 import time
 import warnings
@@ -419,7 +420,16 @@ def rate_map(
     Raises
     ------
     ValueError
-        For a bad ``psi``, ``method``, ``jobs`` or ``flush_s``.
+        For a bad ``psi``, ``method``, ``jobs`` or ``flush_s``, or a backend
+        that cannot be sent to worker processes.
+
+    Notes
+    -----
+    A backend error (or Ctrl-C) stops the run after saving every finished
+    cell; call again with the same inputs to resume.  The key holds the
+    package version, not the source of the beamforming code: bump
+    ``aisac_teach.__version__`` (or clear the cache folder) when the optimiser
+    changes its results.
 
     Examples
     --------
@@ -434,6 +444,14 @@ def rate_map(
     if isinstance(flush_s, bool) or not isinstance(flush_s, numbers.Real) or not flush_s >= 0:
         raise ValueError(f"flush_s must be a number of seconds >= 0, got {flush_s!r}")
     fn = backend if backend is not None else beamforming_rate
+    if jobs > 1:
+        try:
+            pickle.dumps(fn)
+        except Exception:
+            raise ValueError(
+                "backend must be picklable (a module-level function) when jobs > 1; "
+                "use jobs=1 for a lambda or closure"
+            ) from None
     n = scenario.params.grid_n
     shape = (n, n)
 

@@ -632,8 +632,10 @@ def plan_trajectory(scenario: Scenario, psi, scheme: str, rates=None) -> Traject
         applies to every slot.
     scheme : {"optt1", "optt2", "fixst", "dp"}
     rates : None, callable or mapping, optional
-        ``None``: run Alg. 4 lazily (:class:`aisac_teach.ratemap.BeamformingRates`,
-        cached by (cell, psi)).  A callable ``rates(ix, iy, psi) -> float``
+        ``None``: run Alg. 4 lazily (:class:`aisac_teach.ratemap.BeamformingRates`
+        with ``method="fast"``, cached by (cell, psi) for this call; pass your own
+        ``BeamformingRates(sc, method="paper")`` to choose the method or to share
+        the cache between calls).  A callable ``rates(ix, iy, psi) -> float``
         (``-inf``: infeasible cell) or a mapping ``{psi: (grid_n, grid_n) array}``
         such as :func:`aisac_teach.rate_map` results.
 

@@ -34,7 +34,8 @@ def synthetic_maps(sc: at.Scenario, seed: int, hole: float = 0.10) -> dict:
     base = np.full((n, n), 4.0)
     for _ in range(6):
         cx, cy = rng.uniform(0, n, size=2)
-        base += rng.uniform(1.0, 4.0) * np.exp(-((ix - cx) ** 2 + (iy - cy) ** 2) / (2 * rng.uniform(1.5, 4.0) ** 2))
+        height, width = rng.uniform(1.0, 4.0), rng.uniform(1.5, 4.0)
+        base += height * np.exp(-((ix - cx) ** 2 + (iy - cy) ** 2) / (2 * width**2))
     base += rng.normal(0.0, 0.05, size=(n, n))
     sens = 0.8 * base
     holes = rng.random((n, n)) < hole

@@ -97,7 +97,8 @@ def test_second_run_is_served_from_the_cache(tmp_path):
     b = run(sc, 0, tmp_path, second)
     assert len(first.calls) == 25 and second.calls == []
     assert np.array_equal(a, b)
-    assert [f.name for f in (tmp_path / "ratemaps").iterdir()] == [rm.rate_map_path(sc, 0, "fast", tmp_path, fake_backend).name]
+    expected = rm.rate_map_path(sc, 0, "fast", tmp_path, fake_backend)
+    assert list((tmp_path / "ratemaps").iterdir()) == [expected]
 
 
 @pytest.mark.parametrize(
@@ -257,13 +258,14 @@ def test_progress_bar_counts_cached_and_new_cells(tmp_path, monkeypatch):
         ({"method": "slow"}, r"method must be one of \('paper', 'fast'\)"),
         ({"jobs": 0}, "jobs must be None"),
         ({"flush_s": -1}, "flush_s must be"),
+        ({"jobs": 2, "backend": lambda scenario, q, psi, method: 1.0}, "backend must be picklable"),
     ],
 )
 def test_rate_map_rejects_bad_input(kwargs, match):
-    args = {"psi": 0} | kwargs
+    args = {"psi": 0, "backend": fake_backend} | kwargs
     psi = args.pop("psi")
     with pytest.raises(ValueError, match=match):
-        rm.rate_map(small_scenario(), psi, cache_dir=None, progress=False, backend=fake_backend, **args)
+        rm.rate_map(small_scenario(), psi, cache_dir=None, progress=False, **args)
 
 
 # ----------------------------------------------------------------------------

@@ -118,7 +118,14 @@ def test_default_moves_are_hovering_and_the_8_neighbours(params):
 
 @pytest.mark.parametrize(
     "vmax, tau, count",
-    [(50.0, 1.0, 5), (100.0, 1.0, 13), (50.0 * math.sqrt(2), 2.0, 25), (40.0, 1.0, 1), (50.0 * math.sqrt(2), 1.0, 9), (70.710678118, 1.0, 9)],
+    [
+        (50.0, 1.0, 5),
+        (100.0, 1.0, 13),
+        (50.0 * math.sqrt(2), 2.0, 25),  # 2 sqrt(2) cells: the (2, 2) jump fits exactly
+        (40.0, 1.0, 1),
+        (50.0 * math.sqrt(2), 1.0, 9),
+        (70.710678118, 1.0, 9),  # a rounded V_max still reaches the diagonal (tolerance)
+    ],
 )
 def test_moves_follow_vmax_tau_with_the_distance_not_its_square(vmax, tau, count):
     p = at.SystemParams.paper(vmax_mps=vmax, tau_s=tau)
@@ -262,7 +269,8 @@ def test_optt2_takes_the_best_reachable_cell_each_slot():
         path = cells_of(at.plan_trajectory(sc, psi, "optt2", rates=table_rates(table)))
         for t in range(sc.params.N - 1):
             options = {q[t + 1] for q in paths if q[: t + 1] == path[: t + 1]}
-            assert table[psi[t + 1], path[t + 1][0], path[t + 1][1]] == max(table[psi[t + 1], c[0], c[1]] for c in options)
+            chosen = table[psi[t + 1], path[t + 1][0], path[t + 1][1]]
+            assert chosen == max(table[psi[t + 1], c[0], c[1]] for c in options)
 
 
 def test_optt1_takes_the_first_step_with_the_best_greedy_continuation():

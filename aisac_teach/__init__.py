@@ -5,6 +5,7 @@ Optimization for UAV-Empowered Adaptable Integrated Sensing and
 Communication" (IEEE TWC 2023).
 """
 
+from .beamforming import BASELINES, METHODS, BeamformingResult, baseline_beamforming, optimize_beamforming
 from .channels import Channels, channels, elevation_angle, steering_vector
 from .errors import InfeasibleError
 from .geometry import Scenario, drop_ues
@@ -32,6 +33,11 @@ from .trajectory import (
 __version__ = "0.1.0"
 
 __all__ = [
+    "BASELINES",
+    "BeamformingResult",
+    "METHODS",
+    "baseline_beamforming",
+    "optimize_beamforming",
     "Beams",
     "Channels",
     "InfeasibleError",

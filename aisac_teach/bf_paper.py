@@ -19,6 +19,7 @@ recovered beams meet every constraint and the true objective does not decrease.
 from __future__ import annotations
 
 import time
+import warnings
 
 import cvxpy as cp
 import numpy as np
@@ -51,6 +52,12 @@ CLARABEL_SETTINGS = dict(tol_gap_abs=1e-6, tol_gap_rel=1e-6, tol_feas=1e-7, stat
 
 def _solve(problem: cp.Problem, log: Log, name: str) -> bool:
     """Solve with Clarabel; on a solver error retry once with SCS (and say so)."""
+    with warnings.catch_warnings():  # inaccuracy is recorded in log.statuses instead
+        warnings.simplefilter("ignore", UserWarning)
+        return _solve_quiet(problem, log, name)
+
+
+def _solve_quiet(problem: cp.Problem, log: Log, name: str) -> bool:
     try:
         problem.solve(solver=cp.CLARABEL, **CLARABEL_SETTINGS)
     except cp.error.SolverError as exc:

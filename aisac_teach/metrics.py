@@ -1,9 +1,10 @@
 """Beamformers in covariance form and every SINR, rate and constraint of problem P2.
 
 The SINRs are the covariance (trace) forms of problem P2 (eq. (12)): symbols are
-independent, so interference powers add (``sum_i tr(H_k W_i)``).  The SINR definitions below eq. (5) (and eq. (9)) as
-printed writes coherent ``|sum ...|^2`` terms; the book's errata page explains
-why the trace forms are the right reading.
+independent, so interference powers add (``sum_i tr(H_k W_i)``).  The
+interference terms printed below eq. (5) (and in eq. (9)) are coherent
+``|sum ...|^2`` forms; the book's errata page explains why the trace forms are
+the right reading.
 """
 
 from __future__ import annotations
@@ -123,7 +124,7 @@ class Metrics:
 
 
 def _ratio_db(x):
-    with np.errstate(divide="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore"):
         return 10 * np.log10(x)
 
 

@@ -23,8 +23,8 @@ UL_QOS_READINGS = ("echo", "clean")
 #: Altitude, UE seed, threshold reading and ``ul_qos`` picked by
 #: :func:`aisac_teach.calibration.calibrate_defaults`; see that function and the
 #: assumptions chapter for the search that chose them.
-CALIBRATED_ALTITUDE_M = 200.0
-CALIBRATED_UE_SEED = 1
+CALIBRATED_ALTITUDE_M = 100.0
+CALIBRATED_UE_SEED = 0
 CALIBRATED_UL_QOS = "clean"
 #: The communication thresholds "0.3 dB" read as the linear ratio 0.3.
 CALIBRATED_COMM_SINR_MIN_DB = 10.0 * math.log10(0.3)
@@ -266,8 +266,8 @@ PARAMETER_SOURCES = {
     "pmax_dbm": ("dBm", "paper", "P_max = 37 dBm"),
     "noise_dbm": ("dBm", "paper", "sigma^2 = -110 dBm for DL, UL and sensing"),
     "rcs": ("-", "paper", "sigma_j = 1"),
-    "sinr_dl_min_db": ("dB", "default (calibrated)", "printed as 0.3 dB; read as the linear ratio 0.3 (-5.23 dB)"),
-    "sinr_ul_min_db": ("dB", "default (calibrated)", "printed as 0.3 dB; read as the linear ratio 0.3 (-5.23 dB)"),
+    "sinr_dl_min_db": ("dB", "default (calibrated)", "printed as 0.3 dB; read as the linear ratio 0.3"),
+    "sinr_ul_min_db": ("dB", "default (calibrated)", "printed as 0.3 dB; read as the linear ratio 0.3"),
     "sinr_sens_min_db": ("dB", "paper", "gamma_th^Sens = 3 dB"),
     "processing_gain_db": ("dB", "default", "G_p is not given"),
     "carrier_hz": ("Hz", "default", "f_c is not given; its phase cancels in every trace form"),

@@ -17,6 +17,8 @@ compiled once per process and re-solved with new numbers.
 
 from __future__ import annotations
 
+import warnings
+
 import cvxpy as cp
 import numpy as np
 
@@ -122,7 +124,9 @@ class WStepSOCP:
                 self.N[j].value = N[j]
             self.const.value = const
         try:
-            self.problem.solve(solver=cp.CLARABEL)
+            with warnings.catch_warnings():  # the status is recorded instead ("optimal_inaccurate")
+                warnings.simplefilter("ignore", UserWarning)
+                self.problem.solve(solver=cp.CLARABEL)
             status = self.problem.status
         except cp.error.SolverError as exc:  # e.g. Clarabel InsufficientProgress
             status = f"solver_error: {exc}"[:80]

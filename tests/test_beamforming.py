@@ -1,0 +1,145 @@
+import dataclasses
+
+import numpy as np
+import pytest
+
+import aisac_teach as at
+from aisac_teach import bf_fast, dual
+from aisac_teach.slot import SlotProblem
+
+CELLS = [(0, 10), (10, 10), (19, 10), (6, 3), (14, 16)]
+
+
+@pytest.fixture(scope="module")
+def sc():
+    return at.Scenario.paper()
+
+
+@pytest.mark.parametrize("psi", [0, 1])
+@pytest.mark.parametrize("cell", CELLS)
+def test_fast_returns_feasible_beams_checked_by_evaluate(sc, cell, psi):
+    q = sc.position_of(*cell)
+    res = at.optimize_beamforming(sc, q, psi, "fast")
+    m = at.evaluate(sc, q, res.beams, psi)  # independent re-check
+    assert res.feasible and m.feasible
+    assert m.throughput == pytest.approx(res.throughput, rel=1e-9)
+    assert m.power_w <= sc.params.pmax_w * (1 + 1e-6)
+    assert np.all(np.diff(res.history) >= -1e-9 * abs(res.history[0]))
+    np.testing.assert_allclose(at.sdr.rank_one_ratio(res.beams.W), 1.0, atol=1e-9)  # vectors: rank one
+
+
+def test_fast_beats_random_beams_and_the_qt_ascent(sc):
+    """Equal power is not compared: it ignores the QoS floors (a starved UE can raise the sum rate)."""
+    for cell in CELLS[:3]:
+        q = sc.position_of(*cell)
+        res = at.optimize_beamforming(sc, q, 0, "fast")
+        eq = at.baseline_beamforming(sc, q, 0, "equal_power", reference=res.beams)
+        rnd = at.baseline_beamforming(sc, q, 0, "random", seed=1)
+        assert eq.throughput > rnd.throughput and res.throughput > rnd.throughput
+        # the paper's W update (QT steps, SOCP when QoS binds) from the phase-1 point
+        prob = SlotProblem.at(sc, q, 0)
+        log = bf_fast.Log()
+        x0, ok = bf_fast.phase_one(prob, log)
+        assert ok
+        hist = []
+        bf_fast.ascend(prob, x0, log, 30, 1e-9, hist)
+        assert np.all(np.diff(hist) >= -1e-9 * abs(hist[0]))  # monotone (Alg. 2)
+        assert res.throughput >= hist[-1] / np.log(2) - 1e-6
+
+
+def test_single_user_optimum_is_full_power_mrt():
+    p = at.SystemParams.paper(K=1, Q=6, sensing_locations=((500.0, 500.0),))
+    sc = at.Scenario(p, [[300.0, 700.0]])
+    q = (450.0, 450.0)
+    res = at.optimize_beamforming(sc, q, 0, "fast")
+    h = at.channels(sc, q).h[0]
+    assert res.metrics.sinr_dl[0] == pytest.approx(p.pmax_w * np.linalg.norm(h) ** 2 / p.noise_w, rel=1e-6)
+
+
+def test_more_power_never_lowers_the_optimum(sc):
+    hi = at.Scenario(dataclasses.replace(sc.params, pmax_dbm=sc.params.pmax_dbm + 3.0), sc.ue_positions)
+    for cell in CELLS[:3]:
+        for psi in (0, 1):
+            q = sc.position_of(*cell)
+            assert at.optimize_beamforming(hi, q, psi).throughput >= at.optimize_beamforming(sc, q, psi).throughput - 1e-6
+
+
+def test_dual_uplink_powers_reproduce_the_dual_sinrs(sc):
+    """Schubert-Boche duality: DL powers from the linear system give the dual-UL SINRs with the same total power."""
+    prob = SlotProblem.at(sc, sc.position_of(8, 12), 0)
+    lam = np.random.default_rng(0).dirichlet(np.ones(prob.K))
+    gam, U = dual.dual_ul_sinr(prob, lam)
+    p = dual.dl_powers(prob, U, gam)
+    assert np.all(p >= 0) and p.sum() == pytest.approx(1.0, rel=1e-8)
+    x = bf_fast.initial_beams(prob, "mrt")
+    x.w = np.sqrt(p)[:, None] * U
+    np.testing.assert_allclose(prob.state(x).sinr_dl, gam, rtol=1e-8)
+
+
+def test_closed_form_wstep_solves_the_qt_surrogate():
+    """w = (Phi + mu I)^{-1} beta maximises the concave QT surrogate under the power ball."""
+    rng = np.random.default_rng(3)
+    Q, K = 5, 3
+    A = rng.normal(size=(Q, Q)) + 1j * rng.normal(size=(Q, Q))
+    Phi = A @ A.conj().T * 0.01
+    beta = rng.normal(size=(K, Q)) + 1j * rng.normal(size=(K, Q))
+
+    def f(w):
+        return float(2 * np.real(np.sum(beta.conj() * w)) - np.real(np.einsum("ka,ab,kb->", w.conj(), Phi, w)))
+
+    w = bf_fast.closed_form_wstep(beta, Phi, 1.0)
+    assert np.sum(np.abs(w) ** 2) <= 1.0 + 1e-9
+    for _ in range(200):
+        z = rng.normal(size=(K, Q)) + 1j * rng.normal(size=(K, Q))
+        z /= max(1.0, np.linalg.norm(z))
+        assert f(z) <= f(w) + 1e-9
+
+
+def test_socp_step_equals_closed_form_when_no_qos_binds(sc):
+    p = dataclasses.replace(sc.params, sinr_dl_min_db=-80.0)
+    s = at.Scenario(p, sc.ue_positions)
+    prob = SlotProblem.at(s, s.position_of(10, 10), 0)
+    x = bf_fast.update_receivers(prob, bf_fast.initial_beams(prob, "rzf"))
+    beta, Phi = bf_fast.fp_auxiliaries(prob, x)
+    w_cf = bf_fast.closed_form_wstep(beta, Phi, 1.0)
+    y, _ = bf_fast.socp_wstep(prob, x, bf_fast.Log(), mode="surrogate")
+    xc = x.copy()
+    xc.w = w_cf
+    assert prob.state(y.copy()).objective_nats == pytest.approx(prob.state(xc).objective_nats, rel=1e-5)
+
+
+def test_paper_method_is_monotone_feasible_and_reports_rank_one(sc):
+    q = sc.position_of(10, 10)
+    res = at.optimize_beamforming(sc, q, 1, "paper", outer_iter=1, w_iter=1, r_iter=1)
+    assert res.feasible and at.evaluate(sc, q, res.beams, 1).feasible
+    assert np.all(np.diff(res.history) >= -1e-9 * abs(res.history[0]))
+    assert set(res.rank_one) == {"W", "V", "R", "U"}
+    for key in ("W", "V", "R", "U"):
+        assert len(res.rank_one[key]) >= 1
+        r = np.concatenate(res.rank_one[key])
+        assert np.all((r > 0) & (r <= 1 + 1e-9))
+    np.testing.assert_allclose(at.sdr.rank_one_ratio(res.beams.W), 1.0, atol=1e-9)  # after recovery
+    assert res.statuses and "matched" in res.recovery
+    fast = at.optimize_beamforming(sc, q, 1, "fast")
+    assert fast.throughput >= res.throughput - 1e-6
+
+
+def test_infeasible_slot_is_reported():
+    p = at.SystemParams.literal()
+    sc = at.Scenario.paper(seed=0, params=p)
+    q = sc.position_of(*sc.start_cell)
+    with pytest.raises(at.InfeasibleError, match=r"\(P1c\)") as err:
+        at.optimize_beamforming(sc, q, 0)
+    assert err.value.violations
+    res = at.optimize_beamforming(sc, q, 0, allow_infeasible=True)
+    assert not res.feasible and any(v.startswith("(P1c)") for v in res.metrics.violations)
+
+
+def test_bad_arguments():
+    sc = at.Scenario.paper()
+    with pytest.raises(ValueError, match="method"):
+        at.optimize_beamforming(sc, (500, 500), 0, method="cvx")
+    with pytest.raises(ValueError, match="psi"):
+        at.optimize_beamforming(sc, (500, 500), 3)
+    with pytest.raises(ValueError, match="kind"):
+        at.baseline_beamforming(sc, (500, 500), 0, "zf")

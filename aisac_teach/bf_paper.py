@@ -25,7 +25,7 @@ import cvxpy as cp
 import numpy as np
 
 from .bf_fast import Log, phase_one
-from .sdr import matched_vector, rank_one_ratio
+from .sdr import matched_vector, principal_vector, rank_one_ratio
 from .slot import SlotProblem, VectorBeams
 
 __all__ = ["solve_paper"]
@@ -54,6 +54,8 @@ def _solve(problem: cp.Problem, log: Log, name: str) -> bool:
     """Solve with Clarabel; on a solver error retry once with SCS (and say so)."""
     with warnings.catch_warnings():  # inaccuracy is recorded in log.statuses instead
         warnings.simplefilter("ignore", UserWarning)
+        # cvxpy evaluates sqrt(sig) at the returned point, where an inaccurate solve may leave sig < 0
+        warnings.simplefilter("ignore", RuntimeWarning)
         return _solve_quiet(problem, log, name)
 
 
@@ -272,7 +274,13 @@ def _v_step(prob: SlotProblem, x: VectorBeams, log: Log):
     V = np.stack([0.5 * (Vk.value + Vk.value.conj().T) for Vk in P.V])
     ratios = rank_one_ratio(V)
     v = matched_vector(V, hu)
-    return v / np.linalg.norm(v, axis=1, keepdims=True), ratios
+    norm = np.linalg.norm(v, axis=1)
+    # a V_k orthogonal to h_k (possible only in an inaccurate solve) has no matched vector: use its principal one
+    bad = ~(norm > 1e-12)
+    if np.any(bad):
+        v[bad] = principal_vector(V[bad])
+        norm = np.linalg.norm(v, axis=1)
+    return v / norm[:, None], ratios
 
 
 class _RStep:

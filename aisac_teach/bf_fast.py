@@ -1,20 +1,22 @@
 """``method="fast"``: the beamforming problem P1 of one slot by the fastest exact means found.
 
-The same problem and the same fractional-programming ascent as the paper's
-Alg. 4, computed differently:
+The same problem as the paper's Alg. 4, computed differently:
 
+* the DL beams come from the uplink-downlink duality (:mod:`aisac_teach.dual`):
+  a search over K dual powers, started from many points, replaces the SDPs of
+  Alg. 2 and finds better local optima than the quadratic-transform ascent;
 * V and U are set by their closed forms (:mod:`aisac_teach.receivers`), which
   solve P6 and P10 exactly instead of by SDR;
-* the W step is the quadratic transform of P5 written in beamforming vectors.
-  Without binding QoS constraints its maximiser is closed form,
-  ``w_k = (Phi + mu I)^{-1} beta_k`` with ``mu`` set by bisection on the power
-  budget (the WMMSE-like form of the multidimensional quadratic transform); when
-  a QoS constraint binds, the same step is an SOCP compiled once
-  (:mod:`aisac_teach.socp`);
-* dedicated sensing beams R are zero unless the sensing QoS needs them: they
+* with psi = 1 the quadratic transform of P5 in beamforming vectors polishes
+  the beams, pricing the echo exactly: without binding QoS constraints its
+  maximiser is closed form, ``w_k = (Phi + mu I)^{-1} beta_k`` with ``mu`` set by
+  bisection on the power budget; when a QoS constraint binds, the same step is
+  an SOCP compiled once (:mod:`aisac_teach.socp`);
+* dedicated sensing beams R stay zero unless the sensing QoS needs them: they
   add DL interference and echo and carry no data, so with the sensing
-  constraint slack the optimum has R = 0 (the paper's Alg. 3 reaches the same
-  conclusion numerically);
+  constraint slack the optimum has R = 0;
+* when no candidate meets every QoS (e.g. ``ul_qos='echo'``), a phase-1 SOCP
+  finds a feasible point and the constrained QT ascent climbs from it;
 * every step is accepted only if the true objective does not decrease and all
   constraints still hold, so the objective is monotone.
 """

@@ -469,12 +469,14 @@ def _accept_w(prob, x, W_new, log):
     return x, False
 
 
-def solve_paper(prob: SlotProblem, outer_iter: int = 4, w_iter: int = 3, r_iter: int = 2, tol: float = 1e-4):
+def solve_paper(prob: SlotProblem, outer_iter: int = 4, w_iter: int = 3, r_iter: int = 2, tol: float = 1e-4,
+                time_budget_s: float = 25.0):
     """Alg. 4 from a feasible start; returns (VectorBeams or None, history (nats), Log, ratios, closest).
 
     The start is the better feasible one of the equal-power regularised-ZF beams
     and the phase-1 point (least power meeting every QoS), with closed-form
-    receivers.
+    receivers.  Outer iterations stop at ``outer_iter``, when the objective gains
+    less than ``tol`` (relative), or when ``time_budget_s`` has passed (noted in the log).
     """
     from .bf_fast import initial_beams, update_receivers
 
@@ -489,9 +491,15 @@ def solve_paper(prob: SlotProblem, outer_iter: int = 4, w_iter: int = 3, r_iter:
         log.wall_time_s = time.perf_counter() - t0
         return None, [], log, ratios, x
     history = [prob.state(x).objective_nats]
+
+    def over():
+        return time.perf_counter() - t0 > time_budget_s
+
     for _ in range(outer_iter):
         # W via Alg. 2
         for _ in range(w_iter):
+            if over():
+                break
             W, rat = _w_step(prob, x, log)
             if W is None:
                 break
@@ -500,13 +508,13 @@ def solve_paper(prob: SlotProblem, outer_iter: int = 4, w_iter: int = 3, r_iter:
             if not improved:
                 break
         # V via the quadratic transform (SDR)
-        v, rat = _v_step(prob, x, log)
+        v, rat = _v_step(prob, x, log) if not over() else (None, None)
         if v is not None:
             ratios["V"].append(rat)
             y = x.copy()
             y.v = v
             x, _ = _accept(prob, x, y, log, "V")
-        if prob.psi:
+        if prob.psi and not over():
             hd = prob.hd
             vu = np.abs(np.einsum("ka,ia->ki", x.v.conj(), prob.hu)) ** 2
 
@@ -529,7 +537,7 @@ def solve_paper(prob: SlotProblem, outer_iter: int = 4, w_iter: int = 3, r_iter:
                 chi, phi = chi_phi(x)
                 if not took:
                     break
-            u, rat = _u_step(prob, x, log)
+            u, rat = _u_step(prob, x, log) if not over() else (None, None)
             if u is not None:
                 ratios["U"].append(rat)
                 y = x.copy()
@@ -537,6 +545,9 @@ def solve_paper(prob: SlotProblem, outer_iter: int = 4, w_iter: int = 3, r_iter:
                 x, _ = _accept(prob, x, y, log, "U")
         history.append(prob.state(x).objective_nats)
         if history[-1] - history[-2] <= tol * abs(history[-2]) and len(history) > 2:
+            break
+        if over():
+            log.notes.append(f"stopped after {len(history) - 1} outer iterations: time budget {time_budget_s} s")
             break
     log.wall_time_s = time.perf_counter() - t0
     return x, history, log, ratios, None

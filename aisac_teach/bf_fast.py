@@ -322,7 +322,7 @@ def ascend(prob: SlotProblem, x: VectorBeams, log: Log, max_iter: int, tol: floa
     return x
 
 
-def solve_fast(prob: SlotProblem, rng=None, n_explore: int = 1024, n_local: int = 12, polish_iter: int = 40,
+def solve_fast(prob: SlotProblem, rng=None, n_explore: int = 2048, n_local: int = 20, polish_iter: int = 40,
                fallback_iter: int = 60, tol: float = 1e-7):
     """The fast optimiser: dual-uplink search, closed-form receivers, echo-aware polish, SOCP fallback.
 

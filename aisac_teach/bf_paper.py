@@ -298,6 +298,7 @@ class _RStep:
         self.M = [cp.Parameter((Q, Q), hermitian=True, name=f"M{k}") for k in range(K)]  # echo (scaled by s_k)
         self.phi0_ul = cp.Parameter(K, nonneg=True)
         self.sig_ul = cp.Parameter(K, nonneg=True)
+        self.ul_cap = cp.Parameter(nonneg=True)  # 1 / gamma_ul
         self.inv2th_ul = cp.Parameter(K, nonneg=True)
         self.th2_ul = cp.Parameter(K, nonneg=True)
         self.w = cp.Parameter((K, 2), nonneg=True)  # (a0, a1)
@@ -319,7 +320,7 @@ class _RStep:
             cons.append(self.sig_ul[k] >= cp.square(phi_ul) * self.inv2th_ul[k]
                         + self.th2_ul[k] * cp.square(self.chi_ul[k]))  # (24), Theta^UL (erratum)
             if echo:
-                cons.append(self.sig_ul[k] >= phi_ul)  # (12c) with the threshold folded into sig_ul scaling
+                cons.append(phi_ul <= self.ul_cap)  # (12c) with xi = 1
             obj = obj + self.w[k, 0] * cp.log(1 + self.chi_dl[k]) + self.w[k, 1] * cp.log(1 + self.chi_ul[k])
         for j in range(J):
             lhs = cp.real(cp.trace(self.A[j] @ self.R[j]))
@@ -348,10 +349,8 @@ def _r_step(prob: SlotProblem, x: VectorBeams, log: Log, chi_prev, phi_prev):
     P.sig_dl.value = sig / nrm
     P.phi0_dl.value = phi0 / nrm
     (chi_dl, chi_ul), (phi_dl, phi_ul) = chi_prev, phi_prev
-    th_dl = phi_dl / np.maximum(chi_dl, 1e-12) / nrm  # Theta = Phi / chi, in scaled units
-    P.inv2th_dl.value = 1 / (2 * th_dl)
-    P.th2_dl.value = th_dl / 2 * (1.0 / nrm) ** 0 * 1.0
-    # (23) in scaled units: sig/nrm >= (Phi/nrm)^2 nrm/(2 Theta_raw) + Theta_raw chi^2 /(2 nrm)
+    # Theta = Phi / chi at the previous point; (23) divided by nrm:
+    # sig/nrm >= (Phi/nrm)^2 nrm/(2 Theta) + Theta chi^2 / (2 nrm)
     th_raw = phi_dl / np.maximum(chi_dl, 1e-12)
     P.inv2th_dl.value = nrm / (2 * th_raw)
     P.th2_dl.value = th_raw / (2 * nrm)
@@ -361,20 +360,16 @@ def _r_step(prob: SlotProblem, x: VectorBeams, log: Log, chi_prev, phi_prev):
     clean = vu.sum(axis=1) - s + 1.0
     bWb = np.einsum("ja,ab,jb->j", prob.b.conj(), prob.transmit_cov(x.w, np.zeros_like(x.r)), prob.b).real
     Bb = _outer(prob.b)
-    thr = prob.gamma_ul if prob.echo_qos else 1.0
-    scale_u = s / thr if prob.echo_qos else s  # (12c): s / gamma >= Phi  ->  (s/gamma)/scale >= Phi/scale
+    # UL rows divided by the UE's signal s_k: (24) reads 1 >= (Phi/s)^2 s/(2 Theta) + Theta chi^2/(2 s),
+    # and (12c) with the echo reading Phi/s <= 1/gamma
     for k in range(K):
-        P.M[k].value = _herm(np.einsum("j,jab->ab", m[k], Bb) / scale_u[k])
-    P.phi0_ul.value = (clean + m @ bWb) / scale_u
-    P.sig_ul.value = s / scale_u  # = gamma (echo reading) or 1
-    # (24): s >= Phi^2/(2 Theta) + Theta chi^2/2 -> divide by scale_u
+        P.M[k].value = _herm(np.einsum("j,jab->ab", m[k], Bb) / s[k])
+    P.phi0_ul.value = (clean + m @ bWb) / s
+    P.sig_ul.value = np.ones(K)
     thu_raw = phi_ul / np.maximum(chi_ul, 1e-12)
-    P.inv2th_ul.value = scale_u / (2 * thu_raw)
-    P.th2_ul.value = thu_raw / (2 * scale_u)
-    # the UL QoS rows need sig_ul = gamma * ... ; fold: (s/gamma)/scale_u = 1 >= Phi/scale_u
-    if prob.echo_qos:
-        P.sig_ul.value = np.ones(K) * 1.0
-        P.inv2th_ul.value = scale_u / (2 * thu_raw) * 1.0
+    P.inv2th_ul.value = s / (2 * thu_raw)
+    P.th2_ul.value = thu_raw / (2 * s)
+    P.ul_cap.value = 1.0 / prob.gamma_ul
     P.w.value = np.stack([np.full(K, a0), np.full(K, a1)], axis=1)
     P.power_left.value = max(1.0 - float(np.sum(np.abs(x.w) ** 2)), 0.0)
     P.gamma_dl.value = prob.gamma_dl
@@ -448,6 +443,16 @@ def _accept(prob, x, y, log, name):
     return x, False
 
 
+def _try(prob, x, log, ratios, name, value, ratio):
+    """Record the SDP's rank-one ratios and accept the recovered ``v``, ``r`` or ``u`` if it is no worse."""
+    if value is None:
+        return x, False
+    ratios[name].append(ratio)
+    y = x.copy()
+    setattr(y, name.lower(), value)
+    return _accept(prob, x, y, log, name)
+
+
 def _accept_w(prob, x, W_new, log):
     """Accept the P5 step, backtracking along the segment from the current W if needed.
 
@@ -509,11 +514,7 @@ def solve_paper(prob: SlotProblem, outer_iter: int = 4, w_iter: int = 3, r_iter:
                 break
         # V via the quadratic transform (SDR)
         v, rat = _v_step(prob, x, log) if not over() else (None, None)
-        if v is not None:
-            ratios["V"].append(rat)
-            y = x.copy()
-            y.v = v
-            x, _ = _accept(prob, x, y, log, "V")
+        x, _ = _try(prob, x, log, ratios, "V", v, rat)
         if prob.psi and not over():
             hd = prob.hd
             vu = np.abs(np.einsum("ka,ia->ki", x.v.conj(), prob.hu)) ** 2
@@ -530,19 +531,12 @@ def solve_paper(prob: SlotProblem, outer_iter: int = 4, w_iter: int = 3, r_iter:
                 if out is None:
                     break
                 r, rat, _ = out
-                ratios["R"].append(rat)
-                y = x.copy()
-                y.r = r
-                x, took = _accept(prob, x, y, log, "R")
+                x, took = _try(prob, x, log, ratios, "R", r, rat)
                 chi, phi = chi_phi(x)
                 if not took:
                     break
             u, rat = _u_step(prob, x, log) if not over() else (None, None)
-            if u is not None:
-                ratios["U"].append(rat)
-                y = x.copy()
-                y.u = u
-                x, _ = _accept(prob, x, y, log, "U")
+            x, _ = _try(prob, x, log, ratios, "U", u, rat)
         history.append(prob.state(x).objective_nats)
         if history[-1] - history[-2] <= tol * abs(history[-2]) and len(history) > 2:
             break

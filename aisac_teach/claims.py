@@ -1,0 +1,295 @@
+"""The qualitative claims of Section IV, evaluated on the figure data of :mod:`aisac_teach.experiments`.
+
+Each claim returns ``{"id", "claim", "figure", "verdict", "numbers", "reason"}``
+with ``verdict`` in ``PASS`` / ``FAIL`` / ``N/A`` (no data, e.g. every drop
+infeasible).  A claim that fails in this model is reported as failing, with
+the points where it fails; nothing is tuned to make it pass.
+
+Comparisons use the means over drops; "a >= b" allows a relative slack of
+1e-9 (ties of exact optima), "a > b" is strict.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+__all__ = ["evaluate_claims", "claims_markdown", "claims_json", "CLAIMS"]
+
+_TOL = 1e-9
+
+CLAIMS = {
+    "C1": "OptT1 >= OptT2 >= FixST (Figs. 6-8)",
+    "C2": "psi = 0 gives a higher throughput than psi = 1 (Figs. 6, 8)",
+    "C3": "throughput rises with the period T (Fig. 6a)",
+    "C4": "throughput falls with the grid number at T = 50 s (Fig. 6b)",
+    "C5": "the gap between OptT1 and the other schemes grows with T (Fig. 6a)",
+    "C6": "policy 1 > policy 2 > policy 3 > policy 4 for every scheme (Fig. 7)",
+    "C7": "optimised > equal power > random beamforming (Fig. 8)",
+    "C8": "the gap between equal power and random grows with Q (Fig. 8)",
+    "C9": "Alg. 4's throughput rises, then settles (Fig. 4)",
+    "C10": "with psi = 0 the UAV flies over a larger region than with psi = 1 (Fig. 5, OptT1 and OptT2)",
+    "C11": "the exact DP optimum bounds every heuristic (model check, not a paper claim)",
+}
+
+
+def _num(x) -> float:
+    return math.nan if x is None else float(x)
+
+
+def _means(data, **match):
+    """{(x, scheme, kind, schedule): mean} of the rows that match."""
+    out = {}
+    for r in data.get("rows", []):
+        if all(r.get(k) == v for k, v in match.items()):
+            out[(r["x"], r["scheme"], r["kind"], r["schedule"])] = _num(r["mean"])
+    return out
+
+
+def _result(cid, figure, checks, reason_fail="", extra=None):
+    """checks: list of (label, ok or None, numbers)."""
+    valid = [c for c in checks if c[1] is not None]
+    failed = [c for c in valid if not c[1]]
+    if not valid:
+        verdict = "N/A"
+    else:
+        verdict = "PASS" if not failed else "FAIL"
+    numbers = {"checked": len(valid), "failed": len(failed),
+               "failures": [{"where": c[0], **c[2]} for c in failed][:12],
+               "examples": [{"where": c[0], **c[2]} for c in valid[:4]]}
+    if extra:
+        numbers.update(extra)
+    reason = ""
+    if verdict == "FAIL":
+        reason = reason_fail
+    elif verdict == "N/A":
+        reason = "no finite data (figure missing or every drop infeasible)"
+    return {"id": cid, "claim": CLAIMS[cid], "figure": figure, "verdict": verdict, "numbers": numbers,
+            "reason": reason}
+
+
+def _cmp(a, b, strict):
+    if not (math.isfinite(a) and math.isfinite(b)):
+        return None
+    if strict:
+        return a > b
+    return a >= b - _TOL * max(1.0, abs(b))
+
+
+def _r(x):
+    return None if not math.isfinite(x) else round(x, 4)
+
+
+def claim_scheme_order(figs):
+    checks = []
+    for name in ("fig6a", "fig6b", "fig7", "fig8"):
+        d = figs.get(name)
+        if not d:
+            continue
+        m = _means(d)
+        for (x, scheme, kind, sched), v1 in m.items():
+            if scheme != "optt1":
+                continue
+            v2 = m.get((x, "optt2", kind, sched), math.nan)
+            v3 = m.get((x, "fixst", kind, sched), math.nan)
+            a, b = _cmp(v1, v2, False), _cmp(v2, v3, False)
+            ok = None if a is None or b is None else (a and b)
+            checks.append((f"{name} x={x} {kind} {sched}", ok, {"optt1": _r(v1), "optt2": _r(v2), "fixst": _r(v3)}))
+    return _result("C1", "fig6a, fig6b, fig7, fig8", checks,
+                   "OptT1 >= OptT2 holds by construction (rollout of the greedy); OptT2 is a greedy walk and "
+                   "can fall below FixST, which picks its hovering cell by the whole path's average")
+
+
+def claim_psi_order(figs):
+    checks = []
+    for name in ("fig6a", "fig6b", "fig8"):
+        d = figs.get(name)
+        if not d:
+            continue
+        m = _means(d)
+        for (x, scheme, kind, sched), v0 in m.items():
+            if sched != "psi=0":
+                continue
+            v1 = m.get((x, scheme, kind, "psi=1"), math.nan)
+            checks.append((f"{name} x={x} {scheme} {kind}", _cmp(v0, v1, True), {"psi0": _r(v0), "psi1": _r(v1)}))
+    return _result("C2", "fig6a, fig6b, fig8", checks,
+                   "baselines are scored without QoS: with psi = 1 the sensing echo can change their rates either way")
+
+
+def _monotone(figname, figs, cid, increasing, reason):
+    d = figs.get(figname)
+    checks = []
+    if d:
+        xs = list(d["x"])
+        m = _means(d)
+        series = sorted({(s, k, sc) for (_, s, k, sc) in m})
+        for s, k, sc in series:
+            vals = [m.get((x, s, k, sc), math.nan) for x in xs]
+            oks = [_cmp(b, a, True) if increasing else _cmp(a, b, True) for a, b in zip(vals, vals[1:])]
+            ok = None if any(o is None for o in oks) else all(oks)
+            checks.append((f"{s} {sc}", ok, {"x": xs, "mean": [_r(v) for v in vals]}))
+    return _result(cid, figname, checks, reason)
+
+
+def claim_rises_with_T(figs):
+    return _monotone("fig6a", figs, "C3", True,
+                     "the average includes the fixed flights out of q_I and into q_F; if the best cells are near the "
+                     "straight line, a longer period adds little")
+
+
+def claim_falls_with_grid(figs):
+    return _monotone("fig6b", figs, "C4", False,
+                     "a finer grid also offers cells closer to the best locations (finer resolution), which can "
+                     "outweigh the slower V_max")
+
+
+def claim_gap_grows_with_T(figs):
+    d = figs.get("fig6a")
+    checks = []
+    if d:
+        xs = list(d["x"])
+        m = _means(d)
+        for sc in ("psi=0", "psi=1"):
+            for other in ("optt2", "fixst"):
+                gaps = [m.get((x, "optt1", "optimised", sc), math.nan) - m.get((x, other, "optimised", sc), math.nan)
+                        for x in xs]
+                oks = [_cmp(b, a, False) for a, b in zip(gaps, gaps[1:])]
+                ok = None if any(o is None for o in oks) else all(oks)
+                checks.append((f"optt1 - {other} {sc}", ok, {"x": xs, "gap": [_r(g) for g in gaps]}))
+    return _result("C5", "fig6a", checks, "the gap need not grow when the heuristics already find near-optimal paths")
+
+
+def claim_policy_order(figs):
+    d = figs.get("fig7")
+    checks = []
+    if d:
+        m = _means(d)
+        for s in sorted({k[1] for k in m}):
+            vals = [m.get((p, s, "optimised", f"policy {p}"), math.nan) for p in (1, 2, 3, 4)]
+            oks = [_cmp(a, b, True) for a, b in zip(vals, vals[1:])]
+            ok = None if any(o is None for o in oks) else all(oks)
+            checks.append((s, ok, {"policy 1..4": [_r(v) for v in vals]}))
+    return _result("C6", "fig7", checks,
+                   "in this model psi only changes a slot's rates, so the order follows the number of sensing slots; "
+                   "policy 2 senses more often than policy 3 when N is small (slots 1, 2, 4, 8, ...)")
+
+
+def claim_beamforming_order(figs):
+    d = figs.get("fig8")
+    checks = []
+    if d:
+        m = _means(d)
+        for (x, s, k, sc), vo in m.items():
+            if k != "optimised":
+                continue
+            ve = m.get((x, s, "equal_power", sc), math.nan)
+            vr = m.get((x, s, "random", sc), math.nan)
+            a, b = _cmp(vo, ve, True), _cmp(ve, vr, True)
+            ok = None if a is None or b is None else (a and b)
+            checks.append((f"Q={x} {s} {sc}", ok, {"optimised": _r(vo), "equal_power": _r(ve), "random": _r(vr)}))
+    return _result("C7", "fig8", checks,
+                   "equal-power beams are scored by throughput alone and may violate the QoS that the optimised "
+                   "beams must meet, so they can exceed the optimum of the constrained problem")
+
+
+def claim_gap_grows_with_Q(figs):
+    d = figs.get("fig8")
+    checks = []
+    if d:
+        xs = list(d["x"])
+        m = _means(d)
+        for s in sorted({k[1] for k in m}):
+            for sc in ("psi=0", "psi=1"):
+                gaps = [m.get((x, s, "equal_power", sc), math.nan) - m.get((x, s, "random", sc), math.nan)
+                        for x in xs]
+                oks = [_cmp(b, a, True) for a, b in zip(gaps, gaps[1:])]
+                ok = None if any(o is None for o in oks) else all(oks)
+                checks.append((f"{s} {sc}", ok, {"Q": xs, "gap": [_r(g) for g in gaps]}))
+    return _result("C8", "fig8", checks, "")
+
+
+def claim_convergence(figs):
+    d = figs.get("fig4")
+    checks = []
+    if d:
+        for slot in d["slots"]:
+            h = [_num(v) for v in slot["history"]]
+            mono = all(b >= a - 1e-6 * max(1.0, abs(a)) for a, b in zip(h, h[1:]))
+            rises = len(h) >= 2 and h[-1] > h[0]
+            last = (h[-1] - h[-2]) / abs(h[-2]) if len(h) >= 2 else math.nan
+            first = (h[1] - h[0]) / abs(h[0]) if len(h) >= 2 else math.nan
+            settles = len(h) >= 3 and last <= first
+            checks.append((f"cell {slot['cell']}", mono and rises and settles,
+                           {"history": [_r(v) for v in h], "first_gain": _r(first), "last_gain": _r(last)}))
+    return _result("C9", "fig4", checks,
+                   "with few outer iterations the history cannot show settling (needs >= 3 iterations), or the "
+                   "quadratic-transform W step is still climbing (see DESIGN: slow convergence)")
+
+
+def claim_region(figs):
+    d = figs.get("fig5")
+    checks = []
+    if d:
+        by = {(t["psi"], t["scheme"]): t for t in d["trajectories"]}
+        for s in ("optt1", "optt2"):
+            a, b = by.get((0, s)), by.get((1, s))
+            if not a or not b or a["cells"] is None or b["cells"] is None:
+                checks.append((s, None, {}))
+                continue
+            ok = a["distinct_cells"] > b["distinct_cells"]
+            checks.append((s, ok, {"distinct_cells_psi0": a["distinct_cells"],
+                                   "distinct_cells_psi1": b["distinct_cells"]}))
+    return _result("C10", "fig5", checks,
+                   "the calibrated model meets the sensing QoS almost everywhere (sensing SINR far above its "
+                   "threshold), so psi = 1 barely restricts where the UAV may fly")
+
+
+def claim_dp_bound(figs):
+    checks = []
+    for name in ("fig6a", "fig6b", "fig7", "fig8"):
+        d = figs.get(name)
+        if not d:
+            continue
+        m = _means(d)
+        for (x, s, k, sc), v in m.items():
+            if s == "dp":
+                continue
+            vd = m.get((x, "dp", k, sc), math.nan)
+            checks.append((f"{name} x={x} {s} {k} {sc}", _cmp(vd, v, False), {"dp": _r(vd), s: _r(v)}))
+    return _result("C11", "fig6a, fig6b, fig7, fig8", checks, "a bug: DP is exact over all grid paths")
+
+
+_ALL = (claim_convergence, claim_region, claim_scheme_order, claim_psi_order, claim_rises_with_T,
+        claim_falls_with_grid, claim_gap_grows_with_T, claim_policy_order, claim_beamforming_order,
+        claim_gap_grows_with_Q, claim_dp_bound)
+
+
+def evaluate_claims(figs: dict) -> list[dict]:
+    """Every claim of :data:`CLAIMS` on ``figs`` ({"fig4": data, ...}; missing figures give N/A)."""
+    out = [fn(figs) for fn in _ALL]
+    return sorted(out, key=lambda c: int(c["id"][1:]))
+
+
+def _short(numbers):
+    ex = numbers["failures"][:2] if numbers["failures"] else numbers["examples"][:2]
+    return "; ".join(f"{e['where']}: " + ", ".join(f"{k}={v}" for k, v in e.items() if k != "where") for e in ex)
+
+
+def claims_markdown(claims: list[dict], title: str = "Claims of Section IV") -> str:
+    """A Markdown report: one table row per claim, then the reasons of the failures."""
+    lines = [f"# {title}", "", "| id | claim | figure | verdict | checked | failed | numbers |",
+             "| --- | --- | --- | --- | --- | --- | --- |"]
+    for c in claims:
+        n = c["numbers"]
+        lines.append(f"| {c['id']} | {c['claim']} | {c['figure']} | **{c['verdict']}** | {n['checked']} | "
+                     f"{n['failed']} | {_short(n).replace('|', '/')} |")
+    fails = [c for c in claims if c["verdict"] != "PASS"]
+    if fails:
+        lines += ["", "## Why", ""]
+        for c in fails:
+            lines.append(f"- **{c['id']} {c['verdict']}**: {c['reason']}")
+    return "\n".join(lines) + "\n"
+
+
+def claims_json(claims: list[dict]) -> str:
+    return json.dumps(claims, indent=2, allow_nan=False, default=str)

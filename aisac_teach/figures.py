@@ -1,0 +1,209 @@
+"""Matplotlib rendering of the figures of Section IV from :mod:`aisac_teach.experiments` data.
+
+``draw(name, data)`` returns a Figure; :func:`save` writes PNG and PDF and
+:func:`write_csv` the data behind it.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["CAPTIONS", "draw", "save", "write_csv", "SCHEME_LABELS"]
+
+#: The paper's captions.
+CAPTIONS = {
+    "fig4": "Fig. 4: Convergence of the proposed alternating optimization algorithm for beamforming designs.",
+    "fig5": "Fig. 5: UAV trajectories of different schemes.",
+    "fig6a": "Fig. 6(a): Average system throughput of different schemes under different periods.",
+    "fig6b": "Fig. 6(b): Average system throughput of different schemes under different grid numbers.",
+    "fig7": "Fig. 7: Average system throughput of different schemes versus different sensing policies.",
+    "fig8": "Fig. 8: Average system throughput of different schemes versus different antenna numbers "
+            "((a) psi = 0, (b) psi = 1).",
+}
+SCHEME_LABELS = {"optt1": "OptT1", "optt2": "OptT2", "fixst": "FixST", "dp": "DP optimum"}
+_MARK = {"optt1": "o", "optt2": "s", "fixst": "^", "dp": "*"}
+_COL = {"optt1": "C0", "optt2": "C1", "fixst": "C2", "dp": "k"}
+_KIND_STYLE = {"optimised": "-", "equal_power": "--", "random": ":"}
+_XLABEL = {"T_s": "period T (s)", "grid_n": "grid number (cells per side)", "Q": "antenna number Q",
+           "policy": "sensing policy"}
+
+
+def _f(x):
+    return math.nan if x is None else float(x)
+
+
+def _series(data, **match):
+    rows = [r for r in data["rows"] if all(r[k] == v for k, v in match.items())]
+    rows.sort(key=lambda r: r["x"])
+    x = np.array([r["x"] for r in rows], float)
+    m = np.array([_f(r["mean"]) for r in rows])
+    lo = np.array([_f(r["lo"]) for r in rows])
+    hi = np.array([_f(r["hi"]) for r in rows])
+    return x, m, lo, hi
+
+
+def _line(ax, data, label, style="-", **match):
+    x, m, lo, hi = _series(data, **match)
+    s = match.get("scheme", "optt1")
+    ax.plot(x, m, style, marker=_MARK[s], color=_COL[s], label=label, ms=5)
+    if np.any(hi > lo):
+        ax.fill_between(x, lo, hi, color=_COL[s], alpha=0.15, lw=0)
+
+
+def _fig4(data):
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5.5, 3.8))
+    for i, slot in enumerate(data["slots"]):
+        h = [_f(v) for v in slot["history"]]
+        ax.plot(range(len(h)), h, marker="o", label=f"slot {i + 1}: UAV over cell {tuple(slot['cell'])}")
+    ax.set_xlabel("outer iteration of Alg. 4 (0: feasible start)")
+    ax.set_ylabel("slot throughput (bit/s/Hz)")
+    ax.set_title("Alg. 4 (method='paper'), psi = 1")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    return fig
+
+
+def _fig5(data):
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.6), sharey=True)
+    a = data["area_m"]
+    n = data["grid_n"]
+    ue = np.array(data["ue_positions"])
+    sens = np.array(data["sensing_positions"])
+    for ax, psi in zip(axes, (0, 1)):
+        m = np.array([[_f(v) for v in row] for row in data["maps"][str(psi)]])
+        im = ax.imshow(m.T, origin="lower", extent=(0, a, 0, a), cmap="Greys", alpha=0.45, interpolation="nearest")
+        for t in data["trajectories"]:
+            if t["psi"] != psi or t["positions"] is None:
+                continue
+            p = np.array(t["positions"])
+            s = t["scheme"]
+            ax.plot(p[:, 0], p[:, 1], marker=_MARK[s], color=_COL[s], ms=4, lw=1.4 if s != "dp" else 1.0,
+                    ls="-" if s != "dp" else "--", label=f"{SCHEME_LABELS[s]} ({t['average']:.1f})")
+        ax.scatter(ue[:, 0], ue[:, 1], marker="x", color="C3", label="UEs", zorder=5)
+        ax.scatter(sens[:, 0], sens[:, 1], marker="D", facecolor="none", edgecolor="C4", label="sensing", zorder=5)
+        ax.set_xlim(0, a)
+        ax.set_ylim(0, a)
+        ax.set_aspect("equal")
+        ax.set_title(f"psi = {psi}, T = {data['T']} s, {n} x {n} grid")
+        ax.set_xlabel("x (m)")
+        ax.legend(fontsize=7, loc="upper left")
+    axes[0].set_ylabel("y (m)")
+    fig.colorbar(im, ax=axes, fraction=0.03, label="slot throughput (bit/s/Hz)")
+    return fig
+
+
+def _curves(data, title):
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for sched, style in (("psi=0", "-"), ("psi=1", "--")):
+        for s in SCHEME_LABELS:
+            _line(ax, data, f"{SCHEME_LABELS[s]}, {sched.replace('=', ' = ')}", style, scheme=s, schedule=sched,
+                  kind="optimised")
+    ax.set_xlabel(_XLABEL[data["x_name"]])
+    ax.set_ylabel("average system throughput (bit/s/Hz)")
+    ax.set_xticks(data["x"])
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    return fig
+
+
+def _fig7(data):
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    schemes = list(SCHEME_LABELS)
+    width = 0.8 / len(schemes)
+    for i, s in enumerate(schemes):
+        x, m, lo, hi = _series(data, scheme=s)
+        err = np.vstack([m - lo, hi - m])
+        ax.bar(x + (i - (len(schemes) - 1) / 2) * width, m, width, color=_COL[s], label=SCHEME_LABELS[s],
+               yerr=err if np.any(err > 0) else None, capsize=2)
+    ax.set_xticks([1, 2, 3, 4])
+    ax.set_xticklabels([f"Policy {p}" for p in (1, 2, 3, 4)])
+    ax.set_ylabel("average system throughput (bit/s/Hz)")
+    ax.set_title(f"T = {data['T_s']} s")
+    ax.grid(alpha=0.3, axis="y")
+    ax.legend(fontsize=8)
+    return fig
+
+
+def _fig8(data):
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
+    for ax, sched in zip(axes, ("psi=0", "psi=1")):
+        for k, style in _KIND_STYLE.items():
+            for s in SCHEME_LABELS:
+                _line(ax, data, f"{SCHEME_LABELS[s]}-{k.replace('_', ' ')}", style, scheme=s, kind=k, schedule=sched)
+        ax.set_xlabel(_XLABEL["Q"])
+        ax.set_xticks(data["x"])
+        ax.set_title(sched.replace("=", " = "))
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("average system throughput (bit/s/Hz)")
+    axes[1].legend(fontsize=6, ncol=3)
+    return fig
+
+
+def draw(name: str, data: dict):
+    """The matplotlib Figure of figure ``name`` from its data."""
+    if name == "fig4":
+        return _fig4(data)
+    if name == "fig5":
+        return _fig5(data)
+    if name == "fig6a":
+        return _curves(data, "vs period T")
+    if name == "fig6b":
+        return _curves(data, f"vs grid number, T = {data['T_s']} s")
+    if name == "fig7":
+        return _fig7(data)
+    if name == "fig8":
+        return _fig8(data)
+    raise ValueError(f"unknown figure {name!r}")
+
+
+def save(fig, out_dir, name) -> list[Path]:
+    """Write ``<out_dir>/<name>.png`` and ``.pdf``; returns the paths."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = [out / f"{name}.png", out / f"{name}.pdf"]
+    fig.savefig(paths[0], dpi=130, bbox_inches="tight")
+    fig.savefig(paths[1], bbox_inches="tight", metadata={"CreationDate": None})
+    return paths
+
+
+def write_csv(name: str, data: dict, path) -> Path:
+    """The data of a figure as CSV (one row per point; fig4: per iteration; fig5: per waypoint)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        if name == "fig4":
+            w.writerow(["slot", "cell_ix", "cell_iy", "iteration", "throughput_bps_hz"])
+            for i, slot in enumerate(data["slots"]):
+                for it, h in enumerate(slot["history"]):
+                    w.writerow([i + 1, slot["cell"][0], slot["cell"][1], it, h])
+        elif name == "fig5":
+            w.writerow(["psi", "scheme", "slot", "ix", "iy", "x_m", "y_m", "average_bps_hz"])
+            for t in data["trajectories"]:
+                if t["cells"] is None:
+                    w.writerow([t["psi"], t["scheme"], "", "", "", "", "", "infeasible"])
+                    continue
+                for n, (c, p) in enumerate(zip(t["cells"], t["positions"])):
+                    w.writerow([t["psi"], t["scheme"], n + 1, c[0], c[1], p[0], p[1], t["average"]])
+        else:
+            w.writerow([data["x_name"], "scheme", "kind", "schedule", "mean", "ci95_lo", "ci95_hi", "n_drops",
+                        "per_drop"])
+            for r in data["rows"]:
+                w.writerow([r["x"], r["scheme"], r["kind"], r["schedule"], r["mean"], r["lo"], r["hi"], r["n"],
+                            " ".join("nan" if v is None else repr(float(v)) for v in r["values"])])
+    return path

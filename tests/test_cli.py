@@ -1,0 +1,36 @@
+"""The command line writes every artefact of a figure and the claims report."""
+
+import json
+
+import pytest
+
+from aisac_teach.__main__ import build_parser, main
+
+
+def test_reproduce_one_tiny_figure_writes_png_pdf_csv_json(tmp_path, capsys):
+    out, cache = tmp_path / "out", tmp_path / "cache"
+    rc = main(["reproduce", "fig7", "--preset", "tiny", "--cache", str(cache), "--out", str(out), "--no-progress"])
+    assert rc == 0
+    for ext in ("png", "pdf", "csv", "json"):
+        assert (out / f"fig7.{ext}").stat().st_size > 0
+    assert (out / "fig7.png").read_bytes()[:4] == b"\x89PNG"
+    assert (out / "fig7.pdf").read_bytes()[:4] == b"%PDF"
+    rec = json.loads((out / "fig7.json").read_text())
+    assert rec["settings"]["name"] == "tiny" and "numpy" in rec["versions"] and rec["params"]["K"] == 6
+    header = (out / "fig7.csv").read_text().splitlines()[0]
+    assert header.startswith("policy,scheme,kind,schedule,mean,ci95_lo,ci95_hi")
+    claims = json.loads((out / "claims.json").read_text())
+    assert {c["id"]: c["verdict"] for c in claims}["C6"] in ("PASS", "FAIL")
+    assert "| C6 |" in (out / "claims.md").read_text()
+    # second run: everything from the cache, same numbers
+    main(["reproduce", "fig7", "--preset", "tiny", "--cache", str(cache), "--out", str(out / "again"),
+          "--no-progress"])
+    assert (out / "again" / "fig7.csv").read_text() == (out / "fig7.csv").read_text()
+
+
+def test_parser_options():
+    a = build_parser().parse_args(["reproduce", "all", "--quick", "--jobs", "2", "--drops", "3",
+                                   "--scheduler", "tcp://x:1"])
+    assert a.figures == ["all"] and a.quick and a.jobs == 2 and a.drops == 3 and a.scheduler == "tcp://x:1"
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(["reproduce", "fig9"])

@@ -1,0 +1,98 @@
+"""Experiments of Section IV on tiny settings: settings, grid mapping, rate-map reuse, resume, dask == local."""
+
+import math
+
+import numpy as np
+import pytest
+
+import aisac_teach as at
+from aisac_teach import experiments as E
+from aisac_teach.ratemap import beamforming_rate
+
+CALLS = {"n": 0, "limit": math.inf}
+
+
+def flaky_rate(scenario, q, psi, method="fast"):
+    """Alg. 4 that 'gets killed' after CALLS['limit'] cells (module level: picklable)."""
+    CALLS["n"] += 1
+    if CALLS["n"] > CALLS["limit"]:
+        raise KeyboardInterrupt("simulated kill")
+    return beamforming_rate(scenario, q, psi, method)
+
+
+def test_settings_presets_are_consistent():
+    full, quick = E.Settings.full(), E.Settings.quick()
+    assert (full.grid_n, full.Q, full.T) == (20, 12, 20)
+    assert full.grid_T == 50 and 20 in full.grid_numbers and 12 in full.antennas
+    assert quick.grid_n < full.grid_n and quick.drops == 1
+    assert E.Settings.full(drops=3).seeds() == [full.ue_seed, full.ue_seed + 1, full.ue_seed + 2]
+
+
+@pytest.mark.parametrize("g", [5, 10, 20, 25])
+def test_grid_params_keep_uav_on_centres_and_one_cell_per_slot(g):
+    p = E.grid_params(at.SystemParams.paper(), g)
+    cell = p.area_m / g
+    assert p.vmax_mps * p.tau_s == pytest.approx(cell * math.sqrt(2))
+    for q in (p.q_start, p.q_end):
+        assert np.allclose((np.asarray(q) / cell) % 1.0, 0.5)
+    moves = at.grid_moves(p)
+    assert len(moves) == 9  # hover + 8 neighbours, diagonals included
+    if g == 20:  # the paper's grid is unchanged
+        assert p == at.SystemParams.paper()
+
+
+def test_summarise_mean_and_interval():
+    s = E.summarise([1.0, 2.0, 3.0, float("nan")])
+    assert s["n"] == 3 and s["mean"] == pytest.approx(2.0)
+    assert s["lo"] < 2.0 < s["hi"]
+    assert E.summarise([float("nan")])["n"] == 0
+    one = E.summarise([4.0])
+    assert one["lo"] == one["hi"] == 4.0
+
+
+def test_fig7_tiny_shares_maps_and_dp_bounds(tmp_path):
+    s = E.Settings.tiny()
+    with E.Executor(jobs=1, cache_dir=tmp_path, progress=False) as ex:
+        d7 = E.run_figure("fig7", s, ex)
+        d6 = E.run_figure("fig6a", s, ex)  # same maps: no new rate-map file
+    files = list((tmp_path / "ratemaps").glob("*.npz"))
+    assert len(files) == 2  # psi = 0 and psi = 1, shared by every scheme, policy and period
+    m = {(r["x"], r["scheme"]): r["mean"] for r in d7["rows"]}
+    for pol in (1, 2, 3, 4):
+        for s_ in ("optt1", "optt2", "fixst"):
+            assert m[(pol, "dp")] >= m[(pol, s_)] - 1e-9
+    # policy 1 is psi = 0 everywhere and policy 4 psi = 1: they match Fig. 6a at the same T
+    m6 = {(r["x"], r["scheme"], r["schedule"]): r["mean"] for r in d6["rows"]}
+    assert m[(1, "dp")] == pytest.approx(m6[(s.T, "dp", "psi=0")])
+    assert m[(4, "dp")] == pytest.approx(m6[(s.T, "dp", "psi=1")])
+    assert E.load_cached_figure("fig7", s, tmp_path)["rows"][0]["mean"] == pytest.approx(d7["rows"][0]["mean"])
+    assert E.load_cached_figure("fig7", E.Settings.quick(), tmp_path) is None
+
+
+def test_interrupted_rate_map_resumes(tmp_path):
+    sc = E.scenario_for(E.Settings.tiny(), 0)
+    CALLS.update(n=0, limit=5)
+    ex = E.Executor(jobs=1, cache_dir=tmp_path, progress=False, flush_s=0.0)
+    with pytest.raises(KeyboardInterrupt):
+        ex.rate_map(sc, 0, backend=flaky_rate)
+    CALLS.update(n=0, limit=math.inf)
+    resumed = ex.rate_map(sc, 0, backend=flaky_rate)
+    n = sc.params.grid_n
+    assert CALLS["n"] == n * n - 5  # the five finished cells were not recomputed
+    fresh = E.Executor(jobs=1, cache_dir=None, progress=False).rate_map(sc, 0)
+    np.testing.assert_array_equal(resumed, fresh)
+
+
+def test_dask_cluster_gives_the_local_numbers(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    s = E.Settings.tiny(grid_n=3, T=4, periods=(4,))
+    with E.Executor(jobs=1, cache_dir=tmp_path / "local", progress=False) as ex:
+        local = E.figure_data("fig6a", s, ex)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+        with E.Executor(scheduler=client, cache_dir=tmp_path / "dask", progress=False) as ex:
+            remote = E.figure_data("fig6a", s, ex)
+    assert [r["mean"] for r in remote["rows"]] == [r["mean"] for r in local["rows"]]
+    # the dask run wrote the same cache files a local run reads
+    names = sorted(p.name for p in (tmp_path / "dask" / "ratemaps").glob("*.npz"))
+    assert names == sorted(p.name for p in (tmp_path / "local" / "ratemaps").glob("*.npz"))

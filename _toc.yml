@@ -6,6 +6,11 @@ parts:
     chapters:
       - file: book/system_model
       - file: book/aisac_mechanism
+  - caption: Beamforming
+    chapters:
+      - file: book/fractional_programming
+      - file: book/sdr
+      - file: book/beamforming_ao
   - caption: Reference
     chapters:
       - file: book/assumptions

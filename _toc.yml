@@ -11,6 +11,9 @@ parts:
       - file: book/fractional_programming
       - file: book/sdr
       - file: book/beamforming_ao
+  - caption: Trajectories
+    chapters:
+      - file: book/trajectories
   - caption: Reference
     chapters:
       - file: book/assumptions

@@ -11,9 +11,6 @@ parts:
       - file: book/fractional_programming
       - file: book/sdr
       - file: book/beamforming_ao
-  - caption: Trajectories
-    chapters:
-      - file: book/trajectories
   - caption: Reference
     chapters:
       - file: book/assumptions

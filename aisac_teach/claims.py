@@ -22,7 +22,7 @@ CLAIMS = {
     "C1": "OptT1 >= OptT2 >= FixST (Figs. 6-8)",
     "C2": "psi = 0 gives a higher throughput than psi = 1 (Figs. 6, 8)",
     "C3": "throughput rises with the period T (Fig. 6a)",
-    "C4": "throughput falls with the grid number at T = 50 s (Fig. 6b)",
+    "C4": "throughput falls with the grid number at a long period (paper: T = 50 s) (Fig. 6b)",
     "C5": "the gap between OptT1 and the other schemes grows with T (Fig. 6a)",
     "C6": "policy 1 > policy 2 > policy 3 > policy 4 for every scheme (Fig. 7)",
     "C7": "optimised > equal power > random beamforming (Fig. 8)",
@@ -133,8 +133,9 @@ def _monotone(figname, figs, cid, increasing, reason):
 
 def claim_rises_with_T(figs):
     return _monotone("fig6a", figs, "C3", True,
-                     "the average includes the fixed flights out of q_I and into q_F; if the best cells are near the "
-                     "straight line, a longer period adds little")
+                     "the greedy OptT2 can lose with a longer period: it climbs to a local maximum of the rate map "
+                     "and stays there, while a longer period only adds slots at that maximum and a longer way back; "
+                     "the exact optimum cannot fall with T when the extra slots may hover (check the dp series)")
 
 
 def claim_falls_with_grid(figs):

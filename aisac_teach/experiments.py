@@ -125,9 +125,9 @@ class Settings:
 
     @classmethod
     def tiny(cls, **changes) -> "Settings":
-        """A 4 x 4 grid with Q = 3 for tests and the live chapter (seconds, not minutes)."""
-        base = cls(name="tiny", grid_n=4, Q=3, T=6, periods=(4, 6), grid_numbers=(2, 4), grid_T=6,
-                   antennas=(3, 4), fig5_T=6, fig4_outer_iter=1)
+        """A 3 x 3 grid with Q = 3 for tests and the live chapter (seconds, not minutes)."""
+        base = cls(name="tiny", grid_n=3, Q=3, T=5, periods=(3, 5), grid_numbers=(2, 3), grid_T=5,
+                   antennas=(3, 4), fig5_T=5, fig4_outer_iter=1)
         return dataclasses.replace(base, **changes)
 
     def seeds(self) -> list[int]:

@@ -11,6 +11,12 @@ parts:
       - file: book/fractional_programming
       - file: book/sdr
       - file: book/beamforming_ao
+  - caption: Trajectories
+    chapters:
+      - file: book/trajectories
+  - caption: Reproduction
+    chapters:
+      - file: book/reproduce
   - caption: Reference
     chapters:
       - file: book/assumptions

@@ -264,51 +264,92 @@ class Executor:
         if self._client is None:
             return rate_map(scenario, psi, method, cache_dir=self.cache_dir, jobs=self.jobs,
                             progress=self.progress, backend=backend, flush_s=self.flush_s)
-        return self._dask_rate_map(scenario, psi, method, backend)
+        return self._fill(scenario, psi, method, (backend,))[0]
 
-    def _dask_rate_map(self, scenario, psi, method, backend):
-        # Same cache file and layout as aisac_teach.rate_map; only the cells are computed elsewhere.
-        from distributed import as_completed
+    def optimised_and_equal_power(self, scenario: Scenario, psi: int, method: str = "fast"):
+        """The optimised map and the equal-power map (:func:`equal_power_rate`) from one Alg. 4 run per cell.
 
+        The two maps land in the files :func:`aisac_teach.rate_map` uses for
+        ``backend=None`` and ``backend=equal_power_rate``, with the same values.
+        """
+        return self._fill(_map_scenario(scenario), psi, method, (None, equal_power_rate))
+
+    def _fill(self, scenario, psi, method, backends):
+        """Rate maps for several backends at once, in the cache layout of aisac_teach.rate_map.
+
+        Cells missing from any of the maps are computed (locally in ``jobs``
+        processes, or on the dask cluster) and flushed atomically every
+        ``flush_s`` seconds, so an interrupted run resumes.
+        """
         from . import ratemap as rm
 
-        fn = backend if backend is not None else rm.beamforming_rate
         n = scenario.params.grid_n
         shape = (n, n)
-        key_json = rm._canonical_json(rm._key_document(scenario, psi, method, backend))
-        rates = np.full(shape, np.nan)
-        done = np.zeros(shape, dtype=bool)
-        path = None
-        if self.cache_dir is not None:
-            path = rm.rate_map_path(scenario, psi, method, self.cache_dir, backend)
-            loaded = rm._load(path, key_json, shape)
-            if loaded is not None:
-                rates, done = loaded
-                rates[~done] = np.nan
-        todo = [(ix, iy) for ix in range(n) for iy in range(n) if not done[ix, iy]]
-        if todo:
-            def flush():
+        states = []
+        for b in backends:
+            key_json = rm._canonical_json(rm._key_document(scenario, psi, method, b))
+            rates, done = np.full(shape, np.nan), np.zeros(shape, dtype=bool)
+            path = None if self.cache_dir is None else rm.rate_map_path(scenario, psi, method, self.cache_dir, b)
+            if path is not None:
+                loaded = rm._load(path, key_json, shape)
+                if loaded is not None:
+                    rates, done = loaded
+                    rates[~done] = np.nan
+            states.append((key_json, path, rates, done))
+        todo = [(ix, iy) for ix in range(n) for iy in range(n) if not all(st[3][ix, iy] for st in states)]
+        if not todo:
+            return [st[2].copy() for st in states]
+
+        def flush():
+            for key_json, path, rates, done in states:
                 if path is not None:
                     rm._atomic_save(path, {"rates": rates, "done": done, "key": np.array(key_json)})
 
-            bar = rm._progress_bar(n * n, n * n - len(todo), f"rate map psi={psi} (dask)", self.progress)
-            futures = [self._client.submit(_cell_rate_one_thread, fn, scenario, ix, iy, psi, method, pure=False)
-                       for ix, iy in todo]
-            last = time.monotonic()
-            try:
-                for fut in as_completed(futures):
-                    ix, iy, value = fut.result()
-                    rates[ix, iy], done[ix, iy] = value, True
-                    bar.update(1)
-                    if time.monotonic() - last >= self.flush_s:
-                        flush()
-                        last = time.monotonic()
-            finally:
-                bar.close()
-                for fut in futures:
-                    fut.cancel()
+        where = "dask" if self._client is not None else f"{self.jobs} jobs"
+        bar = rm._progress_bar(n * n, n * n - len(todo), f"rate maps psi={psi} ({where})", self.progress)
+        last = time.monotonic()
+
+        def record(ix, iy, values):
+            nonlocal last
+            for (_, _, rates, done), v in zip(states, values):
+                rates[ix, iy], done[ix, iy] = v, True
+            bar.update(1)
+            if time.monotonic() - last >= self.flush_s:
                 flush()
-        return rates.copy()
+                last = time.monotonic()
+
+        try:
+            if self._client is not None:
+                from distributed import as_completed
+
+                futures = [self._client.submit(_cells_one_thread, backends, scenario, ix, iy, psi, method, pure=False)
+                           for ix, iy in todo]
+                try:
+                    for fut in as_completed(futures):
+                        record(*fut.result())
+                finally:
+                    for fut in futures:
+                        fut.cancel()
+            elif self.jobs == 1:
+                for ix, iy in todo:
+                    record(*_cells(backends, scenario, ix, iy, psi, method))
+            else:
+                from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+                with ProcessPoolExecutor(max_workers=min(self.jobs, len(todo))) as pool:
+                    pending = {pool.submit(_cells, backends, scenario, ix, iy, psi, method) for ix, iy in todo}
+                    try:
+                        while pending:
+                            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+                            for fut in finished:
+                                record(*fut.result())
+                    finally:
+                        for fut in pending:
+                            fut.cancel()
+        finally:
+            bar.close()
+            flush()
+        return [st[2].copy() for st in states]
 
 
 def _one_blas_thread():
@@ -322,13 +363,36 @@ def _one_blas_thread():
     return threadpool_limits(limits=1, user_api="blas")
 
 
-def _cell_rate_one_thread(fn, scenario, ix, iy, psi, method):
-    """A cell of a rate map on a dask worker, with one BLAS thread as in :class:`Executor`."""
+def _cells(backends, scenario, ix, iy, psi, method):
+    """One cell of several rate maps: (ix, iy, [value per backend]).
+
+    The pair (optimised, :func:`equal_power_rate`) shares one Alg. 4 run: the
+    equal-power beams take the optimised directions, so running it twice
+    would only repeat the same deterministic optimisation.
+    """
     from . import ratemap as rm
 
+    q = scenario.position_of(ix, iy)
+    if tuple(backends) == (None, equal_power_rate):
+        try:
+            ref = optimize_beamforming(scenario, np.asarray(q, float), psi, method=method, allow_infeasible=True)
+        except InfeasibleError:
+            return ix, iy, [-math.inf, -math.inf]
+        opt = float(ref.metrics.throughput) if ref.feasible else -math.inf
+        eq = float(baseline_beamforming(scenario, q, psi, "equal_power", reference=ref.beams).throughput)
+        return ix, iy, [rm._check_rate_value(opt, ix, iy, psi), rm._check_rate_value(eq, ix, iy, psi)]
+    out = []
+    for b in backends:
+        fn = b if b is not None else rm.beamforming_rate
+        out.append(rm._check_rate_value(fn(scenario, q, psi, method), ix, iy, psi))
+    return ix, iy, out
+
+
+def _cells_one_thread(backends, scenario, ix, iy, psi, method):
+    """:func:`_cells` on a dask worker, with one BLAS thread as in :class:`Executor`."""
     limits = _one_blas_thread()
     try:
-        return rm._cell_rate(fn, scenario, ix, iy, psi, method)
+        return _cells(backends, scenario, ix, iy, psi, method)
     finally:
         if limits is not None:
             limits.restore_original_limits()
@@ -360,13 +424,17 @@ def _plan(scenario, schedule, scheme, maps):
 
 
 def _maps(ex: Executor, scenario, method, kind="optimised", psis=(0, 1)):
-    out = {psi: ex.rate_map(scenario, psi, method) for psi in psis}
-    if kind != "optimised":
-        base = out
-        out = {}
-        for psi in psis:
-            m = ex.rate_map(scenario, psi, method, backend=_BACKENDS[kind])
-            out[psi] = np.where(np.isfinite(base[psi]), m, -np.inf)  # same flight region as optimised
+    if kind == "equal_power":  # one Alg. 4 run per cell serves both maps
+        pairs = {psi: ex.optimised_and_equal_power(scenario, psi, method) for psi in psis}
+        base = {psi: pairs[psi][0] for psi in psis}
+    else:
+        base = {psi: ex.rate_map(scenario, psi, method) for psi in psis}
+    if kind == "optimised":
+        return base
+    out = {}
+    for psi in psis:
+        m = pairs[psi][1] if kind == "equal_power" else ex.rate_map(scenario, psi, method, backend=_BACKENDS[kind])
+        out[psi] = np.where(np.isfinite(base[psi]), m, -np.inf)  # same flight region as optimised
     return out
 
 
@@ -491,7 +559,7 @@ def fig8(settings: Settings, ex: Executor) -> dict:
     for seed in settings.seeds():
         for Q in settings.antennas:
             sc = scenario_for(settings, seed, Q=Q)
-            for kind in KINDS:
+            for kind in ("equal_power", "optimised", "random"):  # the pair first: one Alg. 4 run per cell
                 maps = _maps(ex, sc, settings.method, kind)
                 for psi in (0, 1):
                     for scheme in SCHEMES_SHOWN:

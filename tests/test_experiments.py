@@ -96,3 +96,16 @@ def test_dask_cluster_gives_the_local_numbers(tmp_path):
     # the dask run wrote the same cache files a local run reads
     names = sorted(p.name for p in (tmp_path / "dask" / "ratemaps").glob("*.npz"))
     assert names == sorted(p.name for p in (tmp_path / "local" / "ratemaps").glob("*.npz"))
+
+
+def test_paired_optimised_and_equal_power_maps_match_separate_runs(tmp_path):
+    sc = E.scenario_for(E.Settings.tiny(grid_n=2), 0)
+    for jobs in (1, 2):
+        with E.Executor(jobs=jobs, cache_dir=tmp_path / str(jobs), progress=False) as ex:
+            opt, eq = ex.optimised_and_equal_power(sc, 1)
+            # the files are those rate_map reads: no recomputation, same values
+            np.testing.assert_array_equal(ex.rate_map(sc, 1), opt)
+            np.testing.assert_array_equal(ex.rate_map(sc, 1, backend=E.equal_power_rate), eq)
+    with E.Executor(jobs=1, cache_dir=None, progress=False) as ex:
+        np.testing.assert_array_equal(ex.rate_map(sc, 1, backend=E.equal_power_rate), eq)
+        np.testing.assert_array_equal(ex.rate_map(sc, 1), opt)

@@ -113,7 +113,7 @@ def _curves(data, title):
     ax.set_xticks(data["x"])
     ax.set_title(title)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, ncol=2)
+    ax.legend(fontsize=6, ncol=2)
     return fig
 
 
@@ -150,7 +150,8 @@ def _fig8(data):
         ax.set_title(sched.replace("=", " = "))
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("average system throughput (bit/s/Hz)")
-    axes[1].legend(fontsize=6, ncol=3)
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, fontsize=7, ncol=4, loc="lower center", bbox_to_anchor=(0.5, -0.16))
     return fig
 
 

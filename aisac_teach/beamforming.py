@@ -19,6 +19,10 @@ from .slot import SlotProblem, VectorBeams
 __all__ = ["BeamformingResult", "optimize_beamforming", "baseline_beamforming", "METHODS", "BASELINES"]
 
 METHODS = ("paper", "fast")
+
+#: Bump whenever a change alters what an optimiser returns (defaults, starts, tolerances):
+#: it is part of every rate-map cache key, so stale caches miss instead of serving old rates.
+RESULTS_REVISION = "2026-12-13.1"
 BASELINES = ("equal_power", "random")
 
 

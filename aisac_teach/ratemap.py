@@ -249,6 +249,7 @@ def default_cache_dir() -> Path:
 
 def _key_document(scenario: Scenario, psi: int, method: str, backend) -> dict:
     import aisac_teach  # lazy: this module is imported while the package initialises
+    from .beamforming import RESULTS_REVISION
 
     fn = backend if backend is not None else beamforming_rate
     return {
@@ -260,6 +261,7 @@ def _key_document(scenario: Scenario, psi: int, method: str, backend) -> dict:
         "method": method,
         "backend": _backend_name(fn),
         "version": aisac_teach.__version__,
+        "results_revision": RESULTS_REVISION,
     }
 
 
@@ -272,7 +274,8 @@ def rate_map_key(scenario: Scenario, psi: int, method: str = "fast", backend=Non
 
     The JSON holds ``dataclasses.asdict(scenario.params)``, the UE and sensing
     positions, ``psi``, ``method``, the backend's qualified name,
-    ``aisac_teach.__version__`` and the cache format.
+    ``aisac_teach.__version__``, the optimisers' results revision
+    (:data:`aisac_teach.beamforming.RESULTS_REVISION`) and the cache format.
 
     Returns
     -------

@@ -113,7 +113,9 @@ def claim_psi_order(figs):
             v1 = m.get((x, scheme, kind, "psi=1"), math.nan)
             checks.append((f"{name} x={x} {scheme} {kind}", _cmp(v0, v1, True), {"psi0": _r(v0), "psi1": _r(v1)}))
     return _result("C2", "fig6a, fig6b, fig8", checks,
-                   "baselines are scored without QoS: with psi = 1 the sensing echo can change their rates either way")
+                   "where a heuristic fails, it is trapped on a local maximum of the psi = 0 map (Alg. 5/6 commit "
+                   "greedily) while on the psi = 1 map it is not: the dp series, which compares the best paths, is "
+                   "the model's answer; baselines are scored without QoS, so the echo can move them either way")
 
 
 def _monotone(figname, figs, cid, increasing, reason):
@@ -133,9 +135,10 @@ def _monotone(figname, figs, cid, increasing, reason):
 
 def claim_rises_with_T(figs):
     return _monotone("fig6a", figs, "C3", True,
-                     "the greedy OptT2 can lose with a longer period: it climbs to a local maximum of the rate map "
-                     "and stays there, while a longer period only adds slots at that maximum and a longer way back; "
-                     "the exact optimum cannot fall with T when the extra slots may hover (check the dp series)")
+                     "a heuristic (OptT2, and OptT1 whose rollout uses OptT2) can lose with a longer period: with "
+                     "free slots it walks to a local maximum of the rate map instead of the best area; the exact "
+                     "optimum cannot fall with T, since the extra slots may hover at its best cell (check the dp "
+                     "series)")
 
 
 def claim_falls_with_grid(figs):
@@ -240,9 +243,11 @@ def claim_region(figs):
             ok = a["distinct_cells"] > b["distinct_cells"]
             checks.append((s, ok, {"distinct_cells_psi0": a["distinct_cells"],
                                    "distinct_cells_psi1": b["distinct_cells"]}))
-    return _result("C10", "fig5", checks,
+    extra = {"feasible_cells": d.get("feasible_cells")} if d else None
+    return _result("C10", "fig5", checks, extra=extra, reason_fail=
                    "the calibrated model meets the sensing QoS almost everywhere (sensing SINR far above its "
-                   "threshold), so psi = 1 barely restricts where the UAV may fly")
+                   "threshold; compare feasible_cells for psi = 0 and 1), so psi = 1 barely restricts where the "
+                   "UAV may fly; both trajectories chase the same users")
 
 
 def claim_dp_bound(figs):

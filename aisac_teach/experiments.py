@@ -500,6 +500,7 @@ def fig5(settings: Settings, ex: Executor) -> dict:
     return {"figure": "fig5", "T": settings.fig5_T, "grid_n": sc.params.grid_n, "area_m": sc.params.area_m,
             "ue_positions": sc.ue_positions.tolist(), "sensing_positions": sc.sensing_positions.tolist(),
             "maps": {str(k): np.where(np.isfinite(v), v, np.nan).tolist() for k, v in maps.items()},
+            "feasible_cells": {str(k): int(np.isfinite(v).sum()) for k, v in maps.items()},
             "trajectories": trajs}
 
 

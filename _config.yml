@@ -13,6 +13,7 @@ exclude_patterns:
   - tests
   - benchmarks
   - cache
+  - assignments
   - "**.ipynb_checkpoints"
 
 execute:

@@ -474,14 +474,16 @@ def _accept_w(prob, x, W_new, log):
     return x, False
 
 
-def solve_paper(prob: SlotProblem, outer_iter: int = 4, w_iter: int = 3, r_iter: int = 2, tol: float = 1e-4,
-                time_budget_s: float = 25.0):
+def solve_paper(prob: SlotProblem, outer_iter: int = 3, w_iter: int = 3, r_iter: int = 2, tol: float = 1e-4,
+                time_budget_s: float | None = None):
     """Alg. 4 from a feasible start; returns (VectorBeams or None, history (nats), Log, ratios, closest).
 
     The start is the better feasible one of the equal-power regularised-ZF beams
     and the phase-1 point (least power meeting every QoS), with closed-form
     receivers.  Outer iterations stop at ``outer_iter``, when the objective gains
-    less than ``tol`` (relative), or when ``time_budget_s`` has passed (noted in the log).
+    less than ``tol`` (relative), or, only if the caller sets ``time_budget_s``, when
+    that much wall time has passed (noted in the log).  Without a budget the result
+    does not depend on the machine's speed, which caches and stored outputs need.
     """
     from .bf_fast import initial_beams, update_receivers
 
@@ -498,7 +500,7 @@ def solve_paper(prob: SlotProblem, outer_iter: int = 4, w_iter: int = 3, r_iter:
     history = [prob.state(x).objective_nats]
 
     def over():
-        return time.perf_counter() - t0 > time_budget_s
+        return time_budget_s is not None and time.perf_counter() - t0 > time_budget_s
 
     for _ in range(outer_iter):
         # W via Alg. 2

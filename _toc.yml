@@ -20,3 +20,4 @@ parts:
   - caption: Reference
     chapters:
       - file: book/assumptions
+      - file: book/instructors

@@ -160,7 +160,9 @@ def claim_gap_grows_with_T(figs):
                 oks = [_cmp(b, a, False) for a, b in zip(gaps, gaps[1:])]
                 ok = None if any(o is None for o in oks) else all(oks)
                 checks.append((f"optt1 - {other} {sc}", ok, {"x": xs, "gap": [_r(g) for g in gaps]}))
-    return _result("C5", "fig6a", checks, "the gap need not grow when the heuristics already find near-optimal paths")
+    return _result("C5", "fig6a", checks,
+                   "OptT1's rollout can be trapped on a local maximum with a long period while FixST, which tries "
+                   "every hovering cell, is not: then the gap to FixST is negative and widens the other way")
 
 
 def claim_policy_order(figs):
@@ -174,8 +176,9 @@ def claim_policy_order(figs):
             ok = None if any(o is None for o in oks) else all(oks)
             checks.append((s, ok, {"policy 1..4": [_r(v) for v in vals]}))
     return _result("C6", "fig7", checks,
-                   "in this model psi only changes a slot's rates, so the order follows the number of sensing slots; "
-                   "policy 2 senses more often than policy 3 when N is small (slots 1, 2, 4, 8, ...)")
+                   "a heuristic's path changes with the schedule, so a greedy walk (OptT2) can happen to do better "
+                   "under a sensing policy than without; and policy 2 senses more often than policy 3 when N is "
+                   "small (slots 1, 2, 4, 8, ...); the dp series shows the model's ordering")
 
 
 def claim_beamforming_order(figs):

@@ -604,9 +604,14 @@ def load_cached_figure(name: str, settings: Settings, cache_dir) -> dict | None:
 # Small JSON cache (atomic writes)
 # ----------------------------------------------------------------------------
 def _version() -> str:
+    """Package version and the optimisers' results revision: a change in either misses old caches."""
     import aisac_teach
 
-    return aisac_teach.__version__
+    try:
+        from .beamforming import RESULTS_REVISION
+    except ImportError:
+        RESULTS_REVISION = "unknown"
+    return f"{aisac_teach.__version__}+results.{RESULTS_REVISION}"
 
 
 def _cache_path(cache_dir, sub, doc):

@@ -2,7 +2,7 @@
 # Build (and fail on any warning):  jupyter-book build -W -n --keep-going .
 title: "aisac-teach: UAV-empowered adaptable ISAC"
 author: the aisac-teach contributors
-copyright: "2024"
+copyright: "2026"
 
 only_build_toc_files: true
 exclude_patterns:
@@ -15,6 +15,8 @@ exclude_patterns:
   - cache
   - assignments
   - "**.ipynb_checkpoints"
+  # JavaScript vendored at build time by scripts/vendor_js.sh (served, not parsed).
+  - _vendor
 
 execute:
   # Always re-run every chapter: a change in aisac_teach must show in the book.
@@ -34,6 +36,25 @@ html:
   use_repository_button: false
   home_page_in_navbar: true
 
+# Bibliography (sphinxcontrib-bibtex): cite with {cite:p}`key` / {cite:t}`key`;
+# the list is on book/bibliography.md.
+bibtex_bibfiles:
+  - book/references.bib
+
+# Launch buttons (Binder and Colab) on every chapter. They need the repository's
+# public URL, which is not fixed yet: add it as `url:` under `repository:` below
+# (or set AISAC_REPOSITORY_URL when building) and the buttons appear. Without it
+# book/_ext/aisac_book.py switches them off, so that they never point at
+# jupyter-book's own default repository.
+repository:
+  # url: <public URL of this repository>   # the one line that enables Binder/Colab
+  path_to_book: ""
+  branch: main
+launch_buttons:
+  notebook_interface: jupyterlab
+  binderhub_url: https://mybinder.org
+  colab_url: https://colab.research.google.com
+
 latex:
   latex_documents:
     targetname: aisac-teach.tex
@@ -42,7 +63,20 @@ sphinx:
   extra_extensions:
     - sphinx_exercise
     - sphinx_togglebutton
+  local_extensions:
+    aisac_book: book/_ext
   config:
+    # Offline pages: MathJax, RequireJS and the ipywidgets HTML manager are served
+    # from the built site (_static/aisac-vendor/), copied from _vendor/static,
+    # which scripts/vendor_js.sh fills (scripts/test and scripts/book run it). Not
+    # under a root _static/: jupyter-book adds every js/css there to every page.
+    html_static_path:
+      - _vendor/static
+    mathjax_path: aisac-vendor/mathjax/tex-mml-chtml.js
+    nb_ipywidgets_js:
+      aisac-vendor/require.js: {}
+      aisac-widgets-config.js: {}
+      aisac-vendor/html-manager/embed-amd.js: {}
     # A failing cell fails the build (allow_errors alone still exits 0).
     nb_execution_raise_on_error: true
     nb_execution_show_tb: true

@@ -21,3 +21,4 @@ parts:
     chapters:
       - file: book/assumptions
       - file: book/instructors
+      - file: book/bibliography

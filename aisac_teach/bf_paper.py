@@ -37,6 +37,13 @@ def _outer(x):
     return x[:, :, None] * x[:, None, :].conj()
 
 
+def _compiled(key, build):
+    """The cvxpy problem for one structure, built once per process and re-solved with new parameters."""
+    if key not in _CACHE:
+        _CACHE[key] = build()
+    return _CACHE[key]
+
+
 def _herm(A):
     """Exactly Hermitian copy (cvxpy checks Hermitian parameters strictly)."""
     A = np.asarray(A)
@@ -145,10 +152,7 @@ def _w_step(prob: SlotProblem, x: VectorBeams, log: Log):
     K, J, psi = prob.K, prob.J, prob.psi
     B = _subspace(prob)
     d = B.shape[1]
-    key = ("W", K, d, J, psi, prob.echo_qos)
-    if key not in _CACHE:
-        _CACHE[key] = _WStep(K, d, J, psi, prob.echo_qos)
-    P = _CACHE[key]
+    P = _compiled(("W", K, d, J, psi, prob.echo_qos), lambda: _WStep(K, d, J, psi, prob.echo_qos))
     a0, a1, _ = prob.weights
     st = prob.state(x)
     hd = prob.hd
@@ -238,10 +242,7 @@ class _VStep:
 def _v_step(prob: SlotProblem, x: VectorBeams, log: Log):
     """QT + SDP for V (P6); returns (unit v (K, Q) or None, ratios)."""
     K, Q, psi = prob.K, prob.Q, prob.psi
-    key = ("V", K, Q, psi, prob.echo_qos)
-    if key not in _CACHE:
-        _CACHE[key] = _VStep(K, Q, psi, prob.echo_qos)
-    P = _CACHE[key]
+    P = _compiled(("V", K, Q, psi, prob.echo_qos), lambda: _VStep(K, Q, psi, prob.echo_qos))
     _, a1, a2 = prob.weights
     st = prob.state(x)
     hu = prob.hu
@@ -331,12 +332,9 @@ class _RStep:
 
 
 def _r_step(prob: SlotProblem, x: VectorBeams, log: Log, chi_prev, phi_prev):
-    """One iteration of Alg. 3: Theta from the previous (Phi, chi), then P9; returns (r, ratios, chi, phi)."""
+    """One iteration of Alg. 3: Theta from the previous (Phi, chi), then P9; returns (r, ratios, chi) or None."""
     K, Q, J = prob.K, prob.Q, prob.J
-    key = ("R", K, Q, J, prob.echo_qos)
-    if key not in _CACHE:
-        _CACHE[key] = _RStep(K, Q, J, prob.echo_qos)
-    P = _CACHE[key]
+    P = _compiled(("R", K, Q, J, prob.echo_qos), lambda: _RStep(K, Q, J, prob.echo_qos))
     a0, a1, _ = prob.weights
     hd = prob.hd
     nrm = np.sum(np.abs(hd) ** 2, axis=1)
@@ -409,10 +407,7 @@ class _UStep:
 def _u_step(prob: SlotProblem, x: VectorBeams, log: Log):
     """P10 as printed (a pure feasibility SDP); returns (u (J, Q) or None, ratios)."""
     J, Q = prob.J, prob.Q
-    key = ("U", J, Q)
-    if key not in _CACHE:
-        _CACHE[key] = _UStep(J, Q)
-    P = _CACHE[key]
+    P = _compiled(("U", J, Q), lambda: _UStep(J, Q))
     Bb = _outer(prob.b)
     bSb_own = []
     bw = np.sum(np.abs(prob.b.conj() @ x.w.T) ** 2, axis=1)

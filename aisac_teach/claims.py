@@ -76,6 +76,12 @@ def _cmp(a, b, strict):
     return a >= b - _TOL * max(1.0, abs(b))
 
 
+def _chain(vals, increasing, strict):
+    """Whether consecutive values rise (or fall) throughout; None if any value is missing."""
+    oks = [_cmp(b, a, strict) if increasing else _cmp(a, b, strict) for a, b in zip(vals, vals[1:])]
+    return None if any(o is None for o in oks) else all(oks)
+
+
 def _r(x):
     return None if not math.isfinite(x) else round(x, 4)
 
@@ -127,8 +133,7 @@ def _monotone(figname, figs, cid, increasing, reason):
         series = sorted({(s, k, sc) for (_, s, k, sc) in m})
         for s, k, sc in series:
             vals = [m.get((x, s, k, sc), math.nan) for x in xs]
-            oks = [_cmp(b, a, True) if increasing else _cmp(a, b, True) for a, b in zip(vals, vals[1:])]
-            ok = None if any(o is None for o in oks) else all(oks)
+            ok = _chain(vals, increasing, True)
             checks.append((f"{s} {sc}", ok, {"x": xs, "mean": [_r(v) for v in vals]}))
     return _result(cid, figname, checks, reason)
 
@@ -157,8 +162,7 @@ def claim_gap_grows_with_T(figs):
             for other in ("optt2", "fixst"):
                 gaps = [m.get((x, "optt1", "optimised", sc), math.nan) - m.get((x, other, "optimised", sc), math.nan)
                         for x in xs]
-                oks = [_cmp(b, a, False) for a, b in zip(gaps, gaps[1:])]
-                ok = None if any(o is None for o in oks) else all(oks)
+                ok = _chain(gaps, True, False)
                 checks.append((f"optt1 - {other} {sc}", ok, {"x": xs, "gap": [_r(g) for g in gaps]}))
     return _result("C5", "fig6a", checks,
                    "OptT1's rollout can be trapped on a local maximum with a long period while FixST, which tries "
@@ -172,8 +176,7 @@ def claim_policy_order(figs):
         m = _means(d)
         for s in sorted({k[1] for k in m}):
             vals = [m.get((p, s, "optimised", f"policy {p}"), math.nan) for p in (1, 2, 3, 4)]
-            oks = [_cmp(a, b, True) for a, b in zip(vals, vals[1:])]
-            ok = None if any(o is None for o in oks) else all(oks)
+            ok = _chain(vals, False, True)
             checks.append((s, ok, {"policy 1..4": [_r(v) for v in vals]}))
     return _result("C6", "fig7", checks,
                    "a heuristic's path changes with the schedule, so a greedy walk (OptT2) can happen to do better "
@@ -209,8 +212,7 @@ def claim_gap_grows_with_Q(figs):
             for sc in ("psi=0", "psi=1"):
                 gaps = [m.get((x, s, "equal_power", sc), math.nan) - m.get((x, s, "random", sc), math.nan)
                         for x in xs]
-                oks = [_cmp(b, a, True) for a, b in zip(gaps, gaps[1:])]
-                ok = None if any(o is None for o in oks) else all(oks)
+                ok = _chain(gaps, True, True)
                 checks.append((f"{s} {sc}", ok, {"Q": xs, "gap": [_r(g) for g in gaps]}))
     return _result("C8", "fig8", checks, "")
 

@@ -19,7 +19,7 @@ from .schedules import (
     sensing_slots,
     target_range_profile,
 )
-from .ratemap import BeamformingRates, MapRates, rate_map, rate_map_key, rate_map_path, rates_from_maps
+from .reproduce.ratemap import BeamformingRates, MapRates, rate_map, rate_map_key, rate_map_path, rates_from_maps
 from .trajectory import (
     SCHEMES,
     Trajectory,

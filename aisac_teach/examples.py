@@ -21,9 +21,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import fp
-from .sdr import gaussian_randomization, principal_vector
-from .slot import SlotProblem, VectorBeams
+from .beamforming import fp
+from .beamforming.sdr import gaussian_randomization, principal_vector
+from .beamforming.problem import SlotProblem, VectorBeams
 
 __all__ = [
     "qt_surrogate",
@@ -60,7 +60,7 @@ def qt_surrogate(prob: SlotProblem, x0: VectorBeams, w, r=None) -> float:
     r : (J, Q) complex, optional
         Sensing beams (psi = 1); default: those of ``x0``.
     """
-    from .bf_fast import fp_auxiliaries
+    from .beamforming.fast import fp_auxiliaries
 
     r = x0.r if r is None else r
     a0, a1, a2 = prob.weights

@@ -22,7 +22,7 @@ stores what they were computed for, so a chapter can refuse stale data:
     for information only: it is not part of the staleness check.
 
 The maps go through the usual rate-map cache (``--cache-dir``, default
-:func:`aisac_teach.ratemap.default_cache_dir`), so a rerun after an interruption
+:func:`aisac_teach.reproduce.ratemap.default_cache_dir`), so a rerun after an interruption
 resumes.  A cold run takes one to two minutes on two cores.  Rerun this script
 (and re-execute ``book/trajectories.ipynb``) whenever the chapter's staleness
 assertion fails.

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 import aisac_teach as at
-from aisac_teach import bf_fast, dual
-from aisac_teach.slot import SlotProblem
+from aisac_teach.beamforming import dual, fast as bf_fast
+from aisac_teach.beamforming.problem import SlotProblem
 
 CELLS = [(0, 10), (10, 10), (19, 10), (6, 3), (14, 16)]
 
@@ -25,7 +25,7 @@ def test_fast_returns_feasible_beams_checked_by_evaluate(sc, cell, psi):
     assert m.throughput == pytest.approx(res.throughput, rel=1e-9)
     assert m.power_w <= sc.params.pmax_w * (1 + 1e-6)
     assert np.all(np.diff(res.history) >= -1e-9 * abs(res.history[0]))
-    np.testing.assert_allclose(at.sdr.rank_one_ratio(res.beams.W), 1.0, atol=1e-9)  # vectors: rank one
+    np.testing.assert_allclose(at.beamforming.sdr.rank_one_ratio(res.beams.W), 1.0, atol=1e-9)  # vectors: rank one
 
 
 def test_fast_beats_random_beams_and_the_qt_ascent(sc):
@@ -118,7 +118,7 @@ def test_paper_method_is_monotone_feasible_and_reports_rank_one(sc):
         assert len(res.rank_one[key]) >= 1
         r = np.concatenate(res.rank_one[key])
         assert np.all((r > 0) & (r <= 1 + 1e-9))
-    np.testing.assert_allclose(at.sdr.rank_one_ratio(res.beams.W), 1.0, atol=1e-9)  # after recovery
+    np.testing.assert_allclose(at.beamforming.sdr.rank_one_ratio(res.beams.W), 1.0, atol=1e-9)  # after recovery
     assert res.statuses and "matched" in res.recovery
     fast = at.optimize_beamforming(sc, q, 1, "fast")
     assert fast.throughput >= res.throughput - 1e-6

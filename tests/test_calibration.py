@@ -3,7 +3,7 @@ import dataclasses
 import numpy as np
 
 import aisac_teach as at
-from aisac_teach import calibration
+from aisac_teach.reproduce import calibration
 from aisac_teach.params import CALIBRATED_ALTITUDE_M, CALIBRATED_UE_SEED, CALIBRATED_UL_QOS
 
 

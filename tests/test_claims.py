@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from aisac_teach import claims as cl
+from aisac_teach.reproduce import claims as cl
 
 
 def rows(table, kind="optimised"):

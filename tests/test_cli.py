@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from aisac_teach.__main__ import build_parser, main
+from aisac_teach.reproduce.cli import build_parser, main
 
 
 def test_reproduce_one_tiny_figure_writes_png_pdf_csv_json(tmp_path, capsys):

@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 
 import aisac_teach as at
-from aisac_teach import bf_fast, fp
+from aisac_teach.beamforming import fast as bf_fast, fp
 from aisac_teach import examples as ex
-from aisac_teach.sdr import rank_one_ratio
-from aisac_teach.slot import SlotProblem
+from aisac_teach.beamforming.sdr import rank_one_ratio
+from aisac_teach.beamforming.problem import SlotProblem
 
 
 @pytest.fixture(scope="module")

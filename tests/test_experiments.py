@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import aisac_teach as at
-from aisac_teach import experiments as E
-from aisac_teach.ratemap import beamforming_rate
+from aisac_teach.reproduce import experiments as E
+from aisac_teach.reproduce.ratemap import beamforming_rate
 
 CALLS = {"n": 0, "limit": math.inf}
 

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from aisac_teach import fp
+from aisac_teach.beamforming import fp
 
 
 def test_ldt_equals_original_at_optimal_delta_and_lies_below_elsewhere():

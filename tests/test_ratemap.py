@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import aisac_teach as at
-import aisac_teach.ratemap as rm
+import aisac_teach.reproduce.ratemap as rm
 
 CELL_M = 50.0
 

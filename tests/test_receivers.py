@@ -3,8 +3,8 @@ import pytest
 import scipy.linalg
 
 import aisac_teach as at
-from aisac_teach import receivers
-from aisac_teach.slot import SlotProblem
+from aisac_teach.beamforming import receivers
+from aisac_teach.beamforming.problem import SlotProblem
 from conftest import random_beams
 
 

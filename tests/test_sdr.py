@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from aisac_teach import sdr
+from aisac_teach.beamforming import sdr
 from conftest import random_psd
 
 

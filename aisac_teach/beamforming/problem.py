@@ -19,9 +19,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .channels import Channels, channels
-from .metrics import Beams
-from .params import SystemParams, _check_psi
+from ..channels import Channels, channels
+from ..metrics import Beams
+from ..params import SystemParams, _check_psi
 
 __all__ = ["SlotProblem", "VectorBeams"]
 

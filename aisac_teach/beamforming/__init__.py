@@ -7,14 +7,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .channels import channels
-from .errors import InfeasibleError
-from .geometry import Scenario
-from .metrics import Beams, Metrics, evaluate_channels
-from .params import _check_psi
+from ..channels import channels
+from ..errors import InfeasibleError
+from ..geometry import Scenario
+from ..metrics import Beams, Metrics, evaluate_channels
+from ..params import _check_psi
 from .receivers import sensing_combiners, ul_combiners
 from .sdr import rank_one_ratio
-from .slot import SlotProblem, VectorBeams
+from .problem import SlotProblem, VectorBeams
 
 __all__ = ["BeamformingResult", "optimize_beamforming", "baseline_beamforming", "METHODS", "BASELINES"]
 
@@ -150,12 +150,12 @@ def optimize_beamforming(
     t0 = time.perf_counter()
     prob = SlotProblem(scenario.params, channels(scenario, q), psi)
     if method == "fast":
-        from .bf_fast import solve_fast
+        from .fast import solve_fast
 
         x, hist, log, closest = solve_fast(prob, rng=np.random.default_rng(seed), **options)
         ratios, recovery = {"W": [], "V": [], "R": [], "U": []}, "none needed: beams are optimised as vectors"
     else:
-        from .bf_paper import solve_paper
+        from .paper import solve_paper
 
         x, hist, log, ratios, closest = solve_paper(prob, **options)
         recovery = "matched vectors: w_k = W_k h_k / sqrt(h_k^H W_k h_k), v_k likewise with h_k, r_j and u_j with b_j"

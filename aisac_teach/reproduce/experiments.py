@@ -48,13 +48,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .beamforming import baseline_beamforming, optimize_beamforming
-from .errors import InfeasibleError
-from .geometry import Scenario, drop_ues
-from .params import CALIBRATED_UE_SEED, SystemParams
+from ..beamforming import baseline_beamforming, optimize_beamforming
+from ..errors import InfeasibleError
+from ..geometry import Scenario, drop_ues
+from ..params import CALIBRATED_UE_SEED, SystemParams
 from .ratemap import rate_map, rates_from_maps
-from .schedules import sensing_schedule
-from .trajectory import plan_trajectory
+from ..schedules import sensing_schedule
+from ..trajectory import plan_trajectory
 
 __all__ = [
     "FIGURES",
@@ -608,7 +608,7 @@ def _version() -> str:
     import aisac_teach
 
     try:
-        from .beamforming import RESULTS_REVISION
+        from ..beamforming import RESULTS_REVISION
     except ImportError:
         RESULTS_REVISION = "unknown"
     return f"{aisac_teach.__version__}+results.{RESULTS_REVISION}"

@@ -18,10 +18,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .channels import channels
-from .geometry import Scenario
-from .params import SystemParams, _check_psi
-from .slot import SlotProblem
+from ..channels import channels
+from ..geometry import Scenario
+from ..params import SystemParams, _check_psi
+from ..beamforming.problem import SlotProblem
 
 __all__ = ["slot_feasibility", "feasibility_map", "calibrate_defaults", "CalibrationRow", "THRESHOLD_READINGS"]
 
@@ -39,7 +39,7 @@ def slot_feasibility(scenario: Scenario, q, psi: int):
     optimiser (a feasible point found proves feasibility; failure to find one
     is reported as infeasible).
     """
-    from .bf_fast import Log, initial_beams, phase_one, update_receivers
+    from ..beamforming.fast import Log, initial_beams, phase_one, update_receivers
 
     psi = _check_psi(psi)
     prob = SlotProblem(scenario.params, channels(scenario, q), psi)
@@ -47,7 +47,7 @@ def slot_feasibility(scenario: Scenario, q, psi: int):
     st = prob.state(x)
     if st.feasible:
         return True, ()
-    from .metrics import evaluate_channels
+    from ..metrics import evaluate_channels
 
     # The echo-free UL SINR of the closed-form combiner is the best possible: if it misses, nothing helps.
     if not prob.echo_qos and np.any(st.sinr_ul_clean < prob.gamma_ul * (1 - 1e-6)):

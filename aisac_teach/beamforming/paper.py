@@ -24,9 +24,9 @@ import warnings
 import cvxpy as cp
 import numpy as np
 
-from .bf_fast import Log, phase_one
+from .fast import Log, phase_one
 from .sdr import matched_vector, principal_vector, rank_one_ratio
-from .slot import SlotProblem, VectorBeams
+from .problem import SlotProblem, VectorBeams
 
 __all__ = ["solve_paper"]
 
@@ -480,7 +480,7 @@ def solve_paper(prob: SlotProblem, outer_iter: int = 3, w_iter: int = 3, r_iter:
     that much wall time has passed (noted in the log).  Without a budget the result
     does not depend on the machine's speed, which caches and stored outputs need.
     """
-    from .bf_fast import initial_beams, update_receivers
+    from .fast import initial_beams, update_receivers
 
     log = Log()
     t0 = time.perf_counter()

@@ -21,8 +21,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .channels import Channels
-from .params import _check_psi
+from ..channels import Channels
+from ..params import _check_psi
 
 __all__ = [
     "echo_covariance",

@@ -28,7 +28,7 @@ import time
 import numpy as np
 
 from .receivers import sensing_combiners, ul_combiners
-from .slot import SlotProblem, VectorBeams
+from .problem import SlotProblem, VectorBeams
 from .socp import get_wstep
 
 __all__ = ["solve_fast", "phase_one", "fp_auxiliaries", "closed_form_wstep"]

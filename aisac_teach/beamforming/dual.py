@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import minimize
 
-from .slot import SlotProblem, VectorBeams
+from .problem import SlotProblem, VectorBeams
 
 __all__ = ["dual_ul_sinr", "dl_powers", "search_dual"]
 

@@ -38,10 +38,10 @@ from functools import lru_cache
 
 import numpy as np
 
-from .errors import InfeasibleError
-from .geometry import Scenario
-from .params import SystemParams, _check_psi
-from .ratemap import BeamformingRates, MapRates, _check_rate_value
+from ..errors import InfeasibleError
+from ..geometry import Scenario
+from ..params import SystemParams, _check_psi
+from ..reproduce.ratemap import BeamformingRates, MapRates, _check_rate_value
 
 __all__ = [
     "SCHEMES",

@@ -43,9 +43,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InfeasibleError
-from .geometry import Scenario
-from .params import _check_psi
+from ..errors import InfeasibleError
+from ..geometry import Scenario
+from ..params import _check_psi
 
 __all__ = [
     "METHODS",
@@ -92,7 +92,7 @@ def beamforming_rate(scenario: Scenario, q, psi: int, method: str = "fast") -> f
         ``sum_k (R_k^DL + R_k^UL)`` in bit/s/Hz, or ``-inf`` when no beamformer
         meets the slot's QoS constraints (P1a)-(P1c).
     """
-    from .beamforming import optimize_beamforming  # lazy: written separately
+    from ..beamforming import optimize_beamforming  # lazy: written separately
 
     try:
         res = optimize_beamforming(scenario, np.asarray(q, dtype=float), psi, method=method, allow_infeasible=True)
@@ -249,7 +249,7 @@ def default_cache_dir() -> Path:
 
 def _key_document(scenario: Scenario, psi: int, method: str, backend) -> dict:
     import aisac_teach  # lazy: this module is imported while the package initialises
-    from .beamforming import RESULTS_REVISION
+    from ..beamforming import RESULTS_REVISION
 
     fn = backend if backend is not None else beamforming_rate
     return {

@@ -60,7 +60,7 @@ def qt_surrogate(prob: SlotProblem, x0: VectorBeams, w, r=None) -> float:
     r : (J, Q) complex, optional
         Sensing beams (psi = 1); default: those of ``x0``.
     """
-    from .beamforming.fast import fp_auxiliaries
+    from .beamforming import fp_auxiliaries
 
     r = x0.r if r is None else r
     a0, a1, a2 = prob.weights

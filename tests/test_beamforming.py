@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 
 import aisac_teach as at
-from aisac_teach.beamforming import dual, fast as bf_fast
-from aisac_teach.beamforming.problem import SlotProblem
+from aisac_teach import beamforming as bf
+from aisac_teach.beamforming import dual
+from aisac_teach.beamforming import SlotProblem
 
 CELLS = [(0, 10), (10, 10), (19, 10), (6, 3), (14, 16)]
 
@@ -38,11 +39,11 @@ def test_fast_beats_random_beams_and_the_qt_ascent(sc):
         assert eq.throughput > rnd.throughput and res.throughput > rnd.throughput
         # the paper's W update (QT steps, SOCP when QoS binds) from the phase-1 point
         prob = SlotProblem.at(sc, q, 0)
-        log = bf_fast.Log()
-        x0, ok = bf_fast.phase_one(prob, log)
+        log = bf.Log()
+        x0, ok = bf.phase_one(prob, log)
         assert ok
-        hist = []
-        bf_fast.ascend(prob, x0, log, 30, 1e-9, hist)
+        x1, hist = bf.ascend(prob, x0, log, 30, 1e-9)
+        assert prob.state(x1).feasible and hist[-1] == prob.state(x1).objective_nats  # returns its last point
         assert np.all(np.diff(hist) >= -1e-9 * abs(hist[0]))  # monotone (Alg. 2)
         assert res.throughput >= hist[-1] / np.log(2) - 1e-6
 
@@ -71,7 +72,7 @@ def test_dual_uplink_powers_reproduce_the_dual_sinrs(sc):
     gam, U = dual.dual_ul_sinr(prob, lam)
     p = dual.dl_powers(prob, U, gam)
     assert np.all(p >= 0) and p.sum() == pytest.approx(1.0, rel=1e-8)
-    x = bf_fast.initial_beams(prob, "mrt")
+    x = bf.initial_beams(prob, "mrt")
     x.w = np.sqrt(p)[:, None] * U
     np.testing.assert_allclose(prob.state(x).sinr_dl, gam, rtol=1e-8)
 
@@ -87,7 +88,7 @@ def test_closed_form_wstep_solves_the_qt_surrogate():
     def f(w):
         return float(2 * np.real(np.sum(beta.conj() * w)) - np.real(np.einsum("ka,ab,kb->", w.conj(), Phi, w)))
 
-    w = bf_fast.closed_form_wstep(beta, Phi, 1.0)
+    w = bf.closed_form_wstep(beta, Phi, 1.0)
     assert np.sum(np.abs(w) ** 2) <= 1.0 + 1e-9
     for _ in range(200):
         z = rng.normal(size=(K, Q)) + 1j * rng.normal(size=(K, Q))
@@ -99,10 +100,10 @@ def test_socp_step_equals_closed_form_when_no_qos_binds(sc):
     p = dataclasses.replace(sc.params, sinr_dl_min_db=-80.0)
     s = at.Scenario(p, sc.ue_positions)
     prob = SlotProblem.at(s, s.position_of(10, 10), 0)
-    x = bf_fast.update_receivers(prob, bf_fast.initial_beams(prob, "rzf"))
-    beta, Phi = bf_fast.fp_auxiliaries(prob, x)
-    w_cf = bf_fast.closed_form_wstep(beta, Phi, 1.0)
-    y, _ = bf_fast.socp_wstep(prob, x, bf_fast.Log(), mode="surrogate")
+    x = bf.update_receivers(prob, bf.initial_beams(prob, "rzf"))
+    beta, Phi = bf.fp_auxiliaries(prob, x)
+    w_cf = bf.closed_form_wstep(beta, Phi, 1.0)
+    y, _ = bf.socp_wstep(prob, x, bf.Log(), mode="surrogate")
     xc = x.copy()
     xc.w = w_cf
     assert prob.state(y.copy()).objective_nats == pytest.approx(prob.state(xc).objective_nats, rel=1e-5)

@@ -4,10 +4,11 @@ import numpy as np
 import pytest
 
 import aisac_teach as at
-from aisac_teach.beamforming import fast as bf_fast, fp
+from aisac_teach import beamforming as bf
+from aisac_teach.beamforming import fp
 from aisac_teach import examples as ex
 from aisac_teach.beamforming.sdr import rank_one_ratio
-from aisac_teach.beamforming.problem import SlotProblem
+from aisac_teach.beamforming import SlotProblem
 
 
 @pytest.fixture(scope="module")
@@ -18,7 +19,7 @@ def scenario():
 @pytest.mark.parametrize("psi", [0, 1])
 def test_qt_surrogate_touches_and_minorises(scenario, psi):
     prob = SlotProblem.at(scenario, scenario.position_of(8, 10), psi)
-    x0, ok = bf_fast.phase_one(prob, bf_fast.Log())
+    x0, ok = bf.phase_one(prob, bf.Log())
     assert ok
     f0 = prob.state(x0).objective_nats
     assert ex.qt_surrogate(prob, x0, x0.w) == pytest.approx(f0, rel=1e-12)
@@ -33,9 +34,9 @@ def test_qt_surrogate_touches_and_minorises(scenario, psi):
 
 def test_qt_surrogate_maximiser_does_not_lower_objective(scenario):
     prob = SlotProblem.at(scenario, scenario.position_of(8, 10), 0)
-    x0 = bf_fast.update_receivers(prob, bf_fast.initial_beams(prob, "rzf"))
-    beta, Phi = bf_fast.fp_auxiliaries(prob, x0)
-    w1 = bf_fast.closed_form_wstep(beta, Phi, 1.0)
+    x0 = bf.update_receivers(prob, bf.initial_beams(prob, "rzf"))
+    beta, Phi = bf.fp_auxiliaries(prob, x0)
+    w1 = bf.closed_form_wstep(beta, Phi, 1.0)
     x1 = x0.copy()
     x1.w = w1
     f0 = prob.state(x0).objective_nats

@@ -4,7 +4,7 @@ import scipy.linalg
 
 import aisac_teach as at
 from aisac_teach.beamforming import receivers
-from aisac_teach.beamforming.problem import SlotProblem
+from aisac_teach.beamforming import SlotProblem
 from conftest import random_beams
 
 

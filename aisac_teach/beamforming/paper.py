@@ -8,11 +8,11 @@
   with Theta updates (erratum: (24) multiplies chi^2 by Theta^UL), P9 (eq. (25));
 * U by the feasibility SDP P10 (eq. (26)).
 
-Every SDP is solved in the scaled units of :mod:`aisac_teach.slot` (noise 1,
+Every SDP is solved in the scaled units of :mod:`aisac_teach.beamforming.problem` (noise 1,
 power in units of P_max) with Clarabel, each problem compiled once with cvxpy
 Parameters.  After each SDP the rank-one ratio ``lambda_max / tr`` of every
 matrix is recorded, the rank-one vectors are recovered (matched vectors, see
-:func:`aisac_teach.sdr.matched_vector`), and the step is accepted only if the
+:func:`aisac_teach.beamforming.sdr.matched_vector`), and the step is accepted only if the
 recovered beams meet every constraint and the true objective does not decrease.
 """
 
@@ -24,9 +24,10 @@ import warnings
 import cvxpy as cp
 import numpy as np
 
-from .fast import Log, phase_one
 from .sdr import matched_vector, principal_vector, rank_one_ratio
 from .problem import SlotProblem, VectorBeams
+from .result import MethodOutput
+from .steps import Log, initial_beams, phase_one, update_receivers
 
 __all__ = ["solve_paper"]
 
@@ -469,9 +470,13 @@ def _accept_w(prob, x, W_new, log):
     return x, False
 
 
-def solve_paper(prob: SlotProblem, outer_iter: int = 3, w_iter: int = 3, r_iter: int = 2, tol: float = 1e-4,
-                time_budget_s: float | None = None):
-    """Alg. 4 from a feasible start; returns (VectorBeams or None, history (nats), Log, ratios, closest).
+#: How ``"paper"`` turns each SDP's matrices into beamforming vectors.
+RECOVERY = "matched vectors: w_k = W_k h_k / sqrt(h_k^H W_k h_k), v_k likewise with h_k, r_j and u_j with b_j"
+
+
+def solve_paper(prob: SlotProblem, *, rng=None, outer_iter: int = 3, w_iter: int = 3, r_iter: int = 2,
+                tol: float = 1e-4, time_budget_s: float | None = None) -> MethodOutput:
+    """Alg. 4 from a feasible start, as a :class:`MethodOutput` (``rank_one``: every SDP's ratios).
 
     The start is the better feasible one of the equal-power regularised-ZF beams
     and the phase-1 point (least power meeting every QoS), with closed-form
@@ -479,9 +484,8 @@ def solve_paper(prob: SlotProblem, outer_iter: int = 3, w_iter: int = 3, r_iter:
     less than ``tol`` (relative), or, only if the caller sets ``time_budget_s``, when
     that much wall time has passed (noted in the log).  Without a budget the result
     does not depend on the machine's speed, which caches and stored outputs need.
+    ``rng`` is accepted for the common method signature and unused: Alg. 4 is deterministic.
     """
-    from .fast import initial_beams, update_receivers
-
     log = Log()
     t0 = time.perf_counter()
     ratios = {"W": [], "V": [], "R": [], "U": []}
@@ -491,7 +495,7 @@ def solve_paper(prob: SlotProblem, outer_iter: int = 3, w_iter: int = 3, r_iter:
         x, ok = rzf, True
     if not ok:
         log.wall_time_s = time.perf_counter() - t0
-        return None, [], log, ratios, x
+        return MethodOutput(x=None, log=log, closest=x, rank_one=ratios, recovery=RECOVERY)
     history = [prob.state(x).objective_nats]
 
     def over():
@@ -541,4 +545,4 @@ def solve_paper(prob: SlotProblem, outer_iter: int = 3, w_iter: int = 3, r_iter:
             log.notes.append(f"stopped after {len(history) - 1} outer iterations: time budget {time_budget_s} s")
             break
     log.wall_time_s = time.perf_counter() - t0
-    return x, history, log, ratios, None
+    return MethodOutput(x=x, history_nats=history, log=log, rank_one=ratios, recovery=RECOVERY)

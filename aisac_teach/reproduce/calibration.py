@@ -39,7 +39,7 @@ def slot_feasibility(scenario: Scenario, q, psi: int):
     optimiser (a feasible point found proves feasibility; failure to find one
     is reported as infeasible).
     """
-    from ..beamforming.fast import Log, initial_beams, phase_one, update_receivers
+    from ..beamforming import Log, initial_beams, phase_one, update_receivers
 
     psi = _check_psi(psi)
     prob = SlotProblem(scenario.params, channels(scenario, q), psi)

@@ -1,0 +1,345 @@
+"""The teaching steps of the beamforming methods, public so that chapters, ``paper`` and ``fast`` share them.
+
+Each step is one update of Alg. 4 in the scaled units of :mod:`aisac_teach.beamforming.problem`
+(noise 1, power in units of P_max), on beamforming vectors (:class:`VectorBeams`):
+
+* :func:`update_receivers`: the closed-form V (and U when psi = 1), the exact
+  solutions of P6 and P10 (MVDR combiners, :mod:`aisac_teach.beamforming.receivers`);
+* :func:`fp_auxiliaries`: the Lagrangian dual transform (eq. (15)) and quadratic
+  transform (eq. (17)) auxiliaries at a point, as the data ``beta``, ``Phi`` of a
+  concave surrogate of the W-dependent objective;
+* :func:`closed_form_wstep`: the maximiser of that surrogate under the power budget;
+* :func:`socp_wstep`: the same step with the QoS constraints, as an SOCP;
+* :func:`initial_beams`, :func:`phase_one`: simple starts and a feasible start;
+* :func:`ascend`: the alternation of receivers and QT W steps (Alg. 2's update),
+  returning the point and its objective history.
+
+Steps return values; the optional :class:`Log` only collects diagnostics (solver
+statuses, retries, notes) that a result reports.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .problem import SlotProblem, VectorBeams
+from .receivers import sensing_combiners, ul_combiners
+from .socp import get_wstep
+
+__all__ = [
+    "Log",
+    "ascend",
+    "closed_form_wstep",
+    "fp_auxiliaries",
+    "initial_beams",
+    "phase_one",
+    "socp_wstep",
+    "update_receivers",
+]
+
+
+class Log:
+    """Diagnostics collected while solving (statuses, retries, solver time, notes); results copy them.
+
+    Every step takes ``log=None`` (a fresh, discarded log) or a shared one to collect
+    the diagnostics of a whole solve.
+    """
+
+    def __init__(self):
+        self.wall_time_s = 0.0
+        self.statuses: list[str] = []
+        self.retries = 0
+        self.solver_time_s = 0.0
+        self.socp_solves = 0
+        self.closed_form_steps = 0
+        self.notes: list[str] = []
+
+
+# ----------------------------------------------------------------------------
+# receivers
+
+
+def update_receivers(prob: SlotProblem, x: VectorBeams) -> VectorBeams:
+    """Closed-form V (and U when psi = 1), keeping each UE's old combiner if it was better."""
+    S_w = prob.transmit_cov_w(x)
+    v_new = ul_combiners(prob.params, prob.ch, S_w, prob.psi)
+    y = x.copy()
+    y.v = v_new
+    if prob.psi:
+        W_sum = prob.params.pmax_w * np.einsum("ka,kb->ab", x.w, x.w.conj())
+        R = prob.params.pmax_w * x.r[:, :, None] * x.r[:, None, :].conj()
+        y.u = sensing_combiners(prob.params, prob.ch, W_sum, R, 1)
+    old, new = prob.state(x), prob.state(y)
+    # UE k's UL terms depend on v_k only: choose per UE (feasible first, then rate).
+    a0, a1, a2 = prob.weights
+    rate_old = a1 * np.log1p(old.sinr_ul_echo) + a2 * np.log1p(old.sinr_ul_clean)
+    rate_new = a1 * np.log1p(new.sinr_ul_echo) + a2 * np.log1p(new.sinr_ul_clean)
+    c_old = old.sinr_ul_echo if prob.echo_qos else old.sinr_ul_clean
+    c_new = new.sinr_ul_echo if prob.echo_qos else new.sinr_ul_clean
+    ok_old, ok_new = c_old >= prob.gamma_ul, c_new >= prob.gamma_ul
+    take_new = np.where(ok_new == ok_old, np.where(ok_new, rate_new >= rate_old, c_new >= c_old), ok_new)
+    y.v = np.where(take_new[:, None], v_new, x.v)
+    return y
+
+
+# ----------------------------------------------------------------------------
+# the quadratic-transform W step
+
+
+def fp_auxiliaries(prob: SlotProblem, x: VectorBeams):
+    """LDT and QT auxiliaries at x (eqs. (15), (17)) and the resulting W-step data.
+
+    Returns ``beta (K, Q)`` and ``Phi (Q, Q)`` of the surrogate
+    ``sum_k 2 Re(beta_k^H w_k) - sum_k w_k^H Phi w_k - psi sum_j r_j^H Phi r_j``,
+    which equals the W-dependent part of the objective at x and lies below it elsewhere.
+    """
+    a0, a1, _ = prob.weights
+    st = prob.state(x)
+    hd = prob.hd
+    # DL: delta = SINR, y = sqrt(a0 (1 + delta)) hd^H w_k / D_k
+    delta = st.sinr_dl
+    hw = np.einsum("ka,ka->k", hd.conj(), x.w)
+    g = np.abs(hd.conj() @ x.w.T) ** 2
+    D = g.sum(axis=1) + 1.0
+    if prob.psi:
+        D = D + np.sum(np.abs(hd.conj() @ x.r.T) ** 2, axis=1)
+    c = np.sqrt(a0 * (1.0 + delta))
+    y = c * hw / D
+    beta = (c * y)[:, None] * hd
+    Phi = np.einsum("k,ka,kb->ab", np.abs(y) ** 2, hd, hd.conj())
+    if prob.psi and a1 > 0:
+        # UL with echo: ratio s / (s + c + e(S)); QT with constant numerator
+        vu = np.abs(np.einsum("ka,ia->ki", x.v.conj(), prob.hu)) ** 2
+        s = np.diag(vu)
+        clean = vu.sum(axis=1) - s + np.sum(np.abs(x.v) ** 2, axis=1)
+        m = prob.echo_weights(x.v)  # (K, J)
+        bSb = np.einsum("ja,ab,jb->j", prob.b.conj(), prob.transmit_cov(x.w, x.r), prob.b).real
+        echo = m @ bSb
+        delta_u = s / (clean + echo)
+        yu = np.sqrt(a1 * (1 + delta_u) * s) / (s + clean + echo)
+        coeff = (yu**2) @ m  # weight of b_j b_j^H in Phi
+        Phi = Phi + np.einsum("j,ja,jb->ab", coeff, prob.b, prob.b.conj())
+    return beta, 0.5 * (Phi + Phi.conj().T)
+
+
+def closed_form_wstep(beta, Phi, power=1.0):
+    """Maximiser of ``sum_k 2 Re(beta_k^H w_k) - w_k^H Phi w_k`` under ``sum ||w_k||^2 <= power``.
+
+    ``w_k = (Phi + mu I)^{-1} beta_k`` with the least ``mu >= 0`` that meets the budget
+    (KKT of a concave quadratic over a ball; bisection on the monotone power(mu)).
+    """
+    lam, U = np.linalg.eigh(Phi)
+    lam = lam.clip(min=0.0)
+    z = U.conj().T @ beta.T  # (Q, K)
+    zz = np.sum(np.abs(z) ** 2, axis=1)
+
+    def p_of(mu):
+        with np.errstate(divide="ignore"):
+            return float(np.sum(zz / (lam + mu) ** 2))
+
+    tiny = 1e-12 * max(lam.max(initial=0.0), 1e-300)
+    if lam.min() > tiny and p_of(0.0) <= power:
+        mu = 0.0
+    else:
+        lo, hi = 0.0, max(np.sqrt(zz.sum() / power), 1e-300)
+        while p_of(hi) > power:
+            hi *= 2.0
+        for _ in range(100):
+            mid = 0.5 * (lo + hi)
+            if p_of(mid) > power:
+                lo = mid
+            else:
+                hi = mid
+            if hi - lo <= 1e-13 * hi:
+                break
+        mu = hi
+    w = (U @ (z / (lam + mu)[:, None])).T
+    return w
+
+
+def _echo_F(prob: SlotProblem, x: VectorBeams):
+    """F_k = diag(sqrt(m_kj)) b^H / sqrt(budget_k) for the echo QoS cones, or None if a budget is <= 0."""
+    vu = np.abs(np.einsum("ka,ia->ki", x.v.conj(), prob.hu)) ** 2
+    s = np.diag(vu)
+    clean = vu.sum(axis=1) - s + np.sum(np.abs(x.v) ** 2, axis=1)
+    budget = s / prob.gamma_ul - clean
+    if np.any(budget <= 0):
+        return None
+    m = prob.echo_weights(x.v)
+    return [np.sqrt(m[k] / budget[k])[:, None] * prob.b.conj() for k in range(prob.K)]
+
+
+def _sensing_data(prob: SlotProblem, x: VectorBeams):
+    """Linearised sensing constraints (12a) at x, each row scaled by its current numerator."""
+    J, K = prob.J, prob.K
+    ub = np.abs(x.u.conj() @ prob.b.T) ** 2  # |u_j^H b_i|^2
+    C, Cr, N, const = [], [], [], np.zeros(J)
+    for j in range(J):
+        g = np.sqrt(prob.gp * ub[j, j]) * prob.alpha_s[j] * prob.b[j]
+        gw = g.conj() @ x.w.T  # g^H w_k
+        gr = g.conj() @ x.r[j]
+        num0 = float(np.sum(np.abs(gw) ** 2) + np.abs(gr) ** 2)
+        sc = 1.0 / max(num0, 1.0)
+        C.append(sc * gw.conj()[:, None] * g.conj()[None, :])
+        Cr.append(sc * np.conj(gr) * g.conj())
+        n = prob.gamma_sens * ub[j] * prob.alpha_s**2
+        n[j] = 0.0
+        N.append(np.sqrt(sc * n)[:, None] * prob.b.conj())
+        const[j] = sc * (-num0 - prob.gamma_sens)
+    return C, Cr, N, const
+
+
+def socp_wstep(prob: SlotProblem, x: VectorBeams, log: Log | None = None, mode="surrogate", sensing=False,
+               echo=None):
+    """One W (and R) step as an SOCP; returns ``(vectors, value)`` or None (log records the status).
+
+    ``echo`` (default: the slot's reading) includes the echo QoS cones of (12c).
+    """
+    log = Log() if log is None else log
+    echo = prob.echo_qos if echo is None else echo
+    F = _echo_F(prob, x) if echo else None
+    if echo and F is None:
+        log.notes.append("echo QoS budget <= 0: no transmit beam can meet (P1c) with these combiners")
+        return None
+    kw = {}
+    if mode == "surrogate":
+        beta, Phi = fp_auxiliaries(prob, x)
+        ev, U = np.linalg.eigh(Phi)
+        kw = dict(beta=beta, L=U * np.sqrt(ev.clip(min=0))[None, :])
+    if sensing:
+        kw["sensing_data"] = _sensing_data(prob, x)
+    solver = get_wstep(prob.K, prob.Q, prob.J, prob.psi, mode, echo, sensing)
+    w, r, status, value, t = solver.solve(prob, F=F, **kw)
+    log.socp_solves += 1
+    log.solver_time_s += t
+    log.statuses.append(f"{mode}:{status}")
+    if w is None:
+        return None
+    y = x.copy()
+    y.w, y.r = w, r
+    return y, value
+
+
+# ----------------------------------------------------------------------------
+# phase 1: a feasible start
+
+
+def initial_beams(prob: SlotProblem, kind: str) -> VectorBeams:
+    """Simple full-power starts: ``"rzf"`` (regularised zero forcing) or ``"mrt"``, equal power per UE."""
+    hd = prob.hd
+    if kind == "rzf":
+        # columns of (H^H H + K I)^{-1} H^H, H with rows hd_k^H: MMSE regularisation K / (P / sigma^2), P = 1
+        H = hd.conj()
+        dirs = np.linalg.solve(H.conj().T @ H + prob.K * np.eye(prob.Q), H.conj().T).T
+    else:
+        dirs = hd.copy()
+    dirs = dirs / np.linalg.norm(dirs, axis=1, keepdims=True)
+    w = dirs * np.sqrt(1.0 / prob.K)
+    v = prob.hu / np.linalg.norm(prob.hu, axis=1, keepdims=True)
+    u = prob.b / np.linalg.norm(prob.b, axis=1, keepdims=True)
+    x = VectorBeams(w=w, v=v, r=np.zeros((prob.J, prob.Q), complex), u=u)
+    return x
+
+
+def phase_one(prob: SlotProblem, log: Log | None = None):
+    """A point meeting every QoS and the power budget: returns ``(VectorBeams or None, feasible)``.
+
+    The least-power DL beams that meet (12b) come first (an SOCP); with
+    psi = 0 or ``ul_qos='clean'`` the UL QoS depends on V alone and the closed-form
+    combiners are the best any V can do.  ``ul_qos='echo'`` with psi = 1:
+    alternate the least worst echo-to-budget ratio (an SOCP) with the closed-form
+    combiners.  Sensing (psi = 1): the MVDR combiners give each location its best
+    SINR; if (12a) still fails, a few linearised-sensing steps are tried (best
+    effort: in this model the reflected DL beams alone exceed the sensing
+    threshold by tens of dB).  When no feasible point is found, the last point
+    is returned so that the caller can report which constraints fail.
+    """
+    log = Log() if log is None else log
+    x = initial_beams(prob, "mrt")
+    res = socp_wstep(prob, x, log, mode="minpower", echo=False)
+    if res is None:
+        log.notes.append("phase 1: the DL QoS (12b) has no solution at any power")
+        return None, False
+    x = update_receivers(prob, res[0])
+    power = float(np.sum(np.abs(x.w) ** 2))
+    if power > 1.0 + 1e-9:
+        log.notes.append(f"phase 1: the DL QoS (12b) needs {power:.4g} x P_max")
+        return x, False
+    if prob.echo_qos:
+        for _ in range(8):
+            if prob.state(x).feasible:
+                break
+            res = socp_wstep(prob, x, log, mode="minecho")
+            if res is None:
+                break
+            x = update_receivers(prob, res[0])
+    if prob.psi:
+        for _ in range(5):
+            if np.all(prob.state(x).slack[-prob.J:] >= -1e-7):
+                break
+            res = socp_wstep(prob, x, log, mode="surrogate", sensing=True)
+            if res is None:
+                break
+            x = update_receivers(prob, res[0])
+    return x, prob.state(x).feasible
+
+
+# ----------------------------------------------------------------------------
+# the ascent
+
+
+def ascend(prob: SlotProblem, x: VectorBeams, log: Log | None = None, max_iter: int = 40, tol: float = 1e-7,
+           allow_socp: bool = True) -> tuple[VectorBeams, list]:
+    """Alternate closed-form receivers and QT W steps (Alg. 2's update) from a feasible x.
+
+    Each step is the closed-form maximiser of the quadratic-transform surrogate
+    when it meets every constraint; otherwise (``allow_socp``) the constrained
+    surrogate step as an SOCP, else the ascent stops.  A step is kept only if the
+    true objective does not decrease, so the history is monotone.  Stops after
+    ``max_iter`` steps or when a step gains at most ``tol`` (relative).
+
+    Returns
+    -------
+    x : VectorBeams
+        The last accepted point.
+    history : list of float
+        The objective (nats) at the start and after every accepted step.
+    """
+    log = Log() if log is None else log
+    history = []
+    st = prob.state(x)
+    obj = st.objective_nats
+    history.append(obj)
+    need_sensing = False
+    for _ in range(max_iter):
+        x_r = update_receivers(prob, x)
+        beta, Phi = fp_auxiliaries(prob, x_r)
+        cand = x_r.copy()
+        cand.w = closed_form_wstep(beta, Phi, 1.0)
+        cand.r = np.zeros_like(x_r.r)
+        log.closed_form_steps += 1
+        st_c = prob.state(cand)
+        if not st_c.feasible:
+            if not allow_socp:
+                break
+            need_sensing = need_sensing or bool(prob.psi and np.any(st_c.slack[-prob.J:] < 0))
+            res = socp_wstep(prob, x_r, log, mode="surrogate", sensing=need_sensing)
+            if res is None:
+                log.retries += 1
+                break
+            cand = res[0]
+            st_c = prob.state(cand)
+        st_r = prob.state(x_r)
+        base = st_r.objective_nats if st_r.feasible else obj
+        if st_c.feasible and st_c.objective_nats >= base - 1e-12 * abs(base):
+            x, new = cand, st_c.objective_nats
+        elif st_r.feasible:
+            x, new = x_r, st_r.objective_nats
+        else:
+            break
+        history.append(new)
+        done = new - obj <= tol * max(abs(obj), 1.0)
+        obj = new
+        if done:
+            break
+    return x, history

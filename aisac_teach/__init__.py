@@ -3,6 +3,17 @@
 Reproduces C. Deng, X. Fang, X. Wang, "Beamforming Design and Trajectory
 Optimization for UAV-Empowered Adaptable Integrated Sensing and
 Communication" (IEEE TWC 2023).
+
+Layers (each imports only the ones before it):
+
+1. model: :mod:`.errors`, :mod:`.params`, :mod:`.geometry`, :mod:`.channels`,
+   :mod:`.metrics`, :mod:`.schedules`;
+2. algorithms: :mod:`.beamforming` (one slot: methods registry ``METHODS``),
+   :mod:`.trajectory` (the grid search: schemes registry ``SCHEMES``);
+3. experiments: :mod:`.reproduce` (rate maps on disk, figures, claims, calibration, CLI);
+4. book helpers: :mod:`.plotting`, :mod:`.examples`.
+
+The names below are the public API of DESIGN.md section 3.
 """
 
 from .beamforming import BASELINES, METHODS, BeamformingResult, baseline_beamforming, optimize_beamforming
@@ -56,7 +67,7 @@ __all__ = [
     "sensing_slots",
     "steering_vector",
     "target_range_profile",
-    # trajectories (aisac_teach.trajectory, aisac_teach.ratemap)
+    # trajectories (aisac_teach.trajectory, aisac_teach.reproduce.ratemap)
     "BeamformingRates",
     "MapRates",
     "SCHEMES",

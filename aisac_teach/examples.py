@@ -42,7 +42,7 @@ __all__ = [
 def qt_surrogate(prob: SlotProblem, x0: VectorBeams, w, r=None) -> float:
     """The LDT + QT surrogate of the slot objective (nats) built at ``x0``, evaluated at DL beams ``w``.
 
-    The auxiliaries are those of :func:`aisac_teach.bf_fast.fp_auxiliaries` at ``x0``
+    The auxiliaries are those of :func:`aisac_teach.beamforming.fp_auxiliaries` at ``x0``
     (delta* of eq. (15), eps* of eq. (17) for the DL ratios; with psi = 1 also the
     echo-overlapped UL ratio, whose numerator does not depend on W).  The
     receivers V, U of ``x0`` are kept; the terms that do not depend on W (the
@@ -172,7 +172,7 @@ def multicast_sdr(h, P: float = 1.0) -> MulticastSDR:
 def multicast_randomization(h, X, P: float, n_samples: int, rng):
     """Gaussian randomisation for the multicast SDR.
 
-    Draws ``n_samples`` vectors ``xi ~ CN(0, X)`` (:func:`aisac_teach.sdr.gaussian_randomization`),
+    Draws ``n_samples`` vectors ``xi ~ CN(0, X)`` (:func:`aisac_teach.beamforming.sdr.gaussian_randomization`),
     scales each to the full budget (``w = sqrt(P) xi / ||xi||``) and keeps the best.
 
     Returns

@@ -21,7 +21,7 @@ __all__ = ["SystemParams", "PARAMETER_SOURCES", "UL_QOS_READINGS", "db_to_linear
 UL_QOS_READINGS = ("echo", "clean")
 
 #: Altitude, UE seed, threshold reading and ``ul_qos`` picked by
-#: :func:`aisac_teach.calibration.calibrate_defaults`; see that function and the
+#: :func:`aisac_teach.reproduce.calibration.calibrate_defaults`; see that function and the
 #: assumptions chapter for the search that chose them.
 CALIBRATED_ALTITUDE_M = 100.0
 CALIBRATED_UE_SEED = 0
@@ -158,7 +158,7 @@ class SystemParams:
         """The paper's Section IV values with this kit's calibrated defaults.
 
         Altitude, communication thresholds (0.3 read as a linear ratio) and
-        ``ul_qos`` come from :func:`aisac_teach.calibration.calibrate_defaults`.
+        ``ul_qos`` come from :func:`aisac_teach.reproduce.calibration.calibrate_defaults`.
         Keyword arguments replace fields.
         """
         return dataclasses.replace(cls(), **changes)

@@ -440,7 +440,7 @@ def test_precomputed_maps_spend_no_evaluations():
 
 
 def test_default_rates_run_the_backend_lazily_with_a_cell_psi_cache(monkeypatch):
-    import aisac_teach.reproduce.ratemap as rm
+    import aisac_teach.trajectory.rates as rm  # where BeamformingRates finds its default backend
 
     sc = small_scenario(grid_n=5, N=8, start=(0, 2), end=(4, 2))
     calls = []

@@ -11,7 +11,7 @@ is non-concave (which UEs sit at their QoS floor is a combinatorial choice) and
 the local ascents of Alg. 2 stop at very different values from different starts.
 
 With psi = 1 the same beams serve as the starting points of the
-echo-aware ascent (:mod:`aisac_teach.bf_fast`).
+echo-aware ascent (:mod:`aisac_teach.beamforming.fast`).
 """
 
 from __future__ import annotations

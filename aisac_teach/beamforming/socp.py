@@ -102,7 +102,7 @@ class WStepSOCP:
         assert self.problem.is_dpp()
 
     def solve(self, prob, *, beta=None, L=None, F=None, sensing_data=None):
-        """Set the parameters from a :class:`~aisac_teach.slot.SlotProblem` and solve.
+        """Set the parameters from a :class:`~aisac_teach.beamforming.problem.SlotProblem` and solve.
 
         Returns ``(w (K, Q), r (J, Q), status, value, solve_time_s)``; ``w`` is None when
         the solver found no solution.

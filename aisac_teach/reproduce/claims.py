@@ -1,4 +1,4 @@
-"""The qualitative claims of Section IV, evaluated on the figure data of :mod:`aisac_teach.experiments`.
+"""The qualitative claims of Section IV, evaluated on the figure data of :mod:`aisac_teach.reproduce.experiments`.
 
 Each claim returns ``{"id", "claim", "figure", "verdict", "numbers", "reason"}``
 with ``verdict`` in ``PASS`` / ``FAIL`` / ``N/A`` (no data, e.g. every drop

@@ -52,9 +52,11 @@ from ..beamforming import baseline_beamforming, optimize_beamforming
 from ..errors import InfeasibleError
 from ..geometry import Scenario, drop_ues
 from ..params import CALIBRATED_UE_SEED, SystemParams
-from .ratemap import rate_map, rates_from_maps
+from .cachekey import MODEL_MODULES, code_key
+from .ratemap import rate_map
 from ..schedules import sensing_schedule
-from ..trajectory import plan_trajectory
+from ..trajectory import plan_trajectory, rates_from_maps
+from ..trajectory.rates import beamforming_rate, check_rate_value
 
 __all__ = [
     "FIGURES",
@@ -370,8 +372,6 @@ def _cells(backends, scenario, ix, iy, psi, method):
     equal-power beams take the optimised directions, so running it twice
     would only repeat the same deterministic optimisation.
     """
-    from . import ratemap as rm
-
     q = scenario.position_of(ix, iy)
     if tuple(backends) == (None, equal_power_rate):
         try:
@@ -380,11 +380,11 @@ def _cells(backends, scenario, ix, iy, psi, method):
             return ix, iy, [-math.inf, -math.inf]
         opt = float(ref.metrics.throughput) if ref.feasible else -math.inf
         eq = float(baseline_beamforming(scenario, q, psi, "equal_power", reference=ref.beams).throughput)
-        return ix, iy, [rm._check_rate_value(opt, ix, iy, psi), rm._check_rate_value(eq, ix, iy, psi)]
+        return ix, iy, [check_rate_value(opt, ix, iy, psi), check_rate_value(eq, ix, iy, psi)]
     out = []
     for b in backends:
-        fn = b if b is not None else rm.beamforming_rate
-        out.append(rm._check_rate_value(fn(scenario, q, psi, method), ix, iy, psi))
+        fn = b if b is not None else beamforming_rate
+        out.append(check_rate_value(fn(scenario, q, psi, method), ix, iy, psi))
     return ix, iy, out
 
 
@@ -603,15 +603,19 @@ def load_cached_figure(name: str, settings: Settings, cache_dir) -> dict | None:
 # ----------------------------------------------------------------------------
 # Small JSON cache (atomic writes)
 # ----------------------------------------------------------------------------
-def _version() -> str:
-    """Package version and the optimisers' results revision: a change in either misses old caches."""
-    import aisac_teach
+def _version() -> dict:
+    """Package version and the code that computes a figure: a change in either misses old caches.
 
-    try:
-        from ..beamforming import RESULTS_REVISION
-    except ImportError:
-        RESULTS_REVISION = "unknown"
-    return f"{aisac_teach.__version__}+results.{RESULTS_REVISION}"
+    The code covered: the model, the beamforming and trajectory packages, this module
+    (figure functions and the Fig. 8 backends) and the registered beamforming methods'
+    modules (:func:`aisac_teach.reproduce.cachekey.code_key`).
+    """
+    import aisac_teach
+    from ..beamforming import METHODS
+
+    return {"package": aisac_teach.__version__,
+            **code_key(callables=tuple(METHODS.values()), packages=("aisac_teach.beamforming", "aisac_teach.trajectory"),
+                       modules=MODEL_MODULES + (__name__, "aisac_teach.reproduce.ratemap"))}
 
 
 def _cache_path(cache_dir, sub, doc):

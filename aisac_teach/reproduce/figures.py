@@ -1,4 +1,4 @@
-"""Matplotlib rendering of the figures of Section IV from :mod:`aisac_teach.experiments` data.
+"""Matplotlib rendering of the figures of Section IV from :mod:`aisac_teach.reproduce.experiments` data.
 
 ``draw(name, data)`` returns a Figure; :func:`save` writes PNG and PDF and
 :func:`write_csv` the data behind it.

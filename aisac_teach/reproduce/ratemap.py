@@ -1,21 +1,12 @@
-"""Slot throughput as a function of the UAV's cell, and whole-grid rate maps on disk.
+"""Whole-grid rate maps on disk: the slot throughput of every cell for one psi, parallel and resumable.
 
-Once the sensing indicator psi_n of a slot is fixed, the beamforming problem of
-that slot (problem P2, solved by Alg. 4) depends on the UAV's position q_n only:
-channels, QoS constraints and objective are those of the cell the UAV hovers
-over.  A trajectory scheme therefore needs nothing but a *rate function*
-
-    r(ix, iy, psi) -> slot throughput in bit/s/Hz (``-inf``: the slot is infeasible),
-
-which is the "closelist" of the paper's Alg. 6 (keyed by the cell and psi).
-This module provides three of them:
-
-* :class:`BeamformingRates`: runs Alg. 4 (:func:`aisac_teach.optimize_beamforming`)
-  lazily and caches by ``(cell, psi)``, counting the runs it spent;
-* :func:`rate_map`: the whole grid for one psi, computed in parallel on local
-  processes, stored on disk under a hash of every input, resumable;
-* :class:`MapRates` / :func:`rates_from_maps`: a rate function over precomputed
-  maps (for example two :func:`rate_map` results, psi = 0 and psi = 1).
+A trajectory scheme needs only a rate function ``r(ix, iy, psi)`` (see
+:mod:`aisac_teach.trajectory.rates`, which also holds :class:`BeamformingRates`,
+:class:`MapRates` and :func:`rates_from_maps`, re-exported here).  This module
+computes the whole grid for one psi (:func:`rate_map`) in parallel on local
+processes, stored on disk under a key that cannot go stale (:func:`rate_map_key`:
+a hash of every input, including the source of the code that computes the map),
+resumable after an interruption.
 
 References
 ----------
@@ -30,25 +21,24 @@ import contextlib
 import dataclasses
 import hashlib
 import json
-import math
 import numbers
 import os
 import pickle
 import tempfile
 import time
 import warnings
-from collections.abc import Mapping
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import InfeasibleError
+from ..beamforming import check_method
 from ..geometry import Scenario
 from ..params import _check_psi
+from ..trajectory.rates import BeamformingRates, MapRates, beamforming_rate, check_rate_value, rates_from_maps
+from .cachekey import code_key
 
 __all__ = [
-    "METHODS",
     "BeamformingRates",
     "MapRates",
     "beamforming_rate",
@@ -59,176 +49,14 @@ __all__ = [
     "rates_from_maps",
 ]
 
-#: Beamforming methods of :func:`aisac_teach.optimize_beamforming`.
-METHODS = ("paper", "fast")
-
 #: Version of the on-disk layout; part of every cache key.
 _CACHE_FORMAT = "aisac-teach-ratemap/1"
 
 _DEFAULT = object()
 
 
-# ----------------------------------------------------------------------------
-# The rate backend: one run of Alg. 4
-# ----------------------------------------------------------------------------
-def beamforming_rate(scenario: Scenario, q, psi: int, method: str = "fast") -> float:
-    """Slot throughput at UAV position ``q`` after Alg. 4, or ``-inf`` if the slot is infeasible.
-
-    Runs :func:`aisac_teach.optimize_beamforming` (imported on first use) with
-    ``allow_infeasible=True``.
-
-    Parameters
-    ----------
-    scenario : Scenario
-    q : array_like, shape (2,)
-        UAV horizontal position in metres (a cell centre in the grid search).
-    psi : {0, 1}
-        Sensing indicator of the slot.
-    method : {"paper", "fast"}
-
-    Returns
-    -------
-    float
-        ``sum_k (R_k^DL + R_k^UL)`` in bit/s/Hz, or ``-inf`` when no beamformer
-        meets the slot's QoS constraints (P1a)-(P1c).
-    """
-    from ..beamforming import optimize_beamforming  # lazy: written separately
-
-    try:
-        res = optimize_beamforming(scenario, np.asarray(q, dtype=float), psi, method=method, allow_infeasible=True)
-    except InfeasibleError:
-        return -math.inf
-    if not res.feasible:
-        return -math.inf
-    return float(res.metrics.throughput)
-
-
-def _check_method(method) -> str:
-    if method not in METHODS:
-        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-    return method
-
-
 def _backend_name(fn) -> str:
     return f"{getattr(fn, '__module__', '?')}.{getattr(fn, '__qualname__', type(fn).__qualname__)}"
-
-
-def _check_rate_value(value, ix, iy, psi) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"rate at cell ({ix}, {iy}), psi={psi} must be a float, got {value!r}") from None
-    if math.isnan(v) or v == math.inf:
-        raise ValueError(
-            f"rate at cell ({ix}, {iy}), psi={psi} must be a finite throughput or -inf (infeasible), got {v!r}"
-        )
-    return v
-
-
-# ----------------------------------------------------------------------------
-# Rate functions
-# ----------------------------------------------------------------------------
-class BeamformingRates:
-    """Rate function r(ix, iy, psi) backed by Alg. 4, cached by (cell, psi).
-
-    This is the closelist of Alg. 6: a cell's slot throughput depends on the
-    cell and on psi only, so each pair is optimised at most once.  Share one
-    instance between several calls of :func:`aisac_teach.plan_trajectory` to
-    share its cache; each call reports only the runs it added.
-
-    Parameters
-    ----------
-    scenario : Scenario
-    method : {"paper", "fast"}
-        Passed to :func:`aisac_teach.optimize_beamforming`.
-    backend : callable, optional
-        ``backend(scenario, q, psi, method) -> float`` replacing
-        :func:`beamforming_rate` (for tests and what-if studies).
-
-    Attributes
-    ----------
-    cache : dict
-        ``(ix, iy, psi) -> throughput`` (``-inf`` if infeasible).
-    evaluations : int
-        Backend runs spent (cache misses).
-
-    Examples
-    --------
-    >>> rates = BeamformingRates(sc)                 # doctest: +SKIP
-    >>> rates(0, 10, 1)                              # doctest: +SKIP
-    """
-
-    def __init__(self, scenario: Scenario, method: str = "fast", backend=None):
-        if not isinstance(scenario, Scenario):
-            raise ValueError(f"scenario must be a Scenario, got {type(scenario).__name__}")
-        self.scenario = scenario
-        self.method = _check_method(method)
-        self.backend = backend
-        self.cache: dict[tuple[int, int, int], float] = {}
-        self.evaluations = 0
-
-    def __call__(self, ix, iy, psi) -> float:
-        key = (int(ix), int(iy), _check_psi(int(psi)))
-        try:
-            return self.cache[key]
-        except KeyError:
-            pass
-        fn = self.backend if self.backend is not None else beamforming_rate
-        q = self.scenario.position_of(key[0], key[1])
-        value = _check_rate_value(fn(self.scenario, q, key[2], self.method), *key)
-        self.evaluations += 1
-        self.cache[key] = value
-        return value
-
-    def __repr__(self):
-        return f"BeamformingRates(method={self.method!r}, cached={len(self.cache)}, evaluations={self.evaluations})"
-
-
-class MapRates:
-    """Rate function r(ix, iy, psi) read from precomputed maps (no Alg. 4 run).
-
-    Parameters
-    ----------
-    maps : mapping {psi: array of shape (grid_n, grid_n)}
-        ``maps[psi][ix, iy]`` is the slot throughput at cell (ix, iy), ``-inf``
-        where the slot is infeasible (as returned by :func:`rate_map`).
-    """
-
-    evaluations = 0  #: a lookup in a precomputed map spends no Alg. 4 run
-
-    def __init__(self, maps: Mapping):
-        if not isinstance(maps, Mapping) or not maps:
-            raise ValueError("maps must be a non-empty mapping {psi: (grid_n, grid_n) array}")
-        clean = {}
-        shape = None
-        for psi, m in maps.items():
-            psi = _check_psi(psi)
-            arr = np.array(m, dtype=float)
-            if arr.ndim != 2 or arr.shape[0] != arr.shape[1]:
-                raise ValueError(f"maps[{psi}] must be a square (grid_n, grid_n) array, got shape {arr.shape}")
-            if shape is not None and arr.shape != shape:
-                raise ValueError(f"all maps must have one shape, got {shape} and {arr.shape}")
-            if np.any(np.isnan(arr)) or np.any(arr == np.inf):
-                raise ValueError(f"maps[{psi}] must hold finite throughputs or -inf (infeasible), found NaN or +inf")
-            arr.setflags(write=False)
-            clean[psi], shape = arr, arr.shape
-        self.maps = clean
-        self.shape = shape
-
-    def __call__(self, ix, iy, psi) -> float:
-        try:
-            m = self.maps[int(psi)]
-        except KeyError:
-            raise ValueError(f"no rate map for psi={psi}; maps are given for psi in {sorted(self.maps)}") from None
-        return float(m[int(ix), int(iy)])
-
-    def __repr__(self):
-        return f"MapRates(psi={sorted(self.maps)}, shape={self.shape})"
-
-
-def rates_from_maps(maps: Mapping) -> MapRates:
-    """Rate function over precomputed maps ``{psi: (grid_n, grid_n) array}``; see :class:`MapRates`."""
-    return MapRates(maps)
 
 
 # ----------------------------------------------------------------------------
@@ -249,7 +77,7 @@ def default_cache_dir() -> Path:
 
 def _key_document(scenario: Scenario, psi: int, method: str, backend) -> dict:
     import aisac_teach  # lazy: this module is imported while the package initialises
-    from ..beamforming import RESULTS_REVISION
+    from ..beamforming import METHODS
 
     fn = backend if backend is not None else beamforming_rate
     return {
@@ -261,7 +89,8 @@ def _key_document(scenario: Scenario, psi: int, method: str, backend) -> dict:
         "method": method,
         "backend": _backend_name(fn),
         "version": aisac_teach.__version__,
-        "results_revision": RESULTS_REVISION,
+        # the code that computes the map: model, beamforming package, the method's and the backend's modules
+        **code_key(callables=(METHODS[method], fn)),
     }
 
 
@@ -274,8 +103,12 @@ def rate_map_key(scenario: Scenario, psi: int, method: str = "fast", backend=Non
 
     The JSON holds ``dataclasses.asdict(scenario.params)``, the UE and sensing
     positions, ``psi``, ``method``, the backend's qualified name,
-    ``aisac_teach.__version__``, the optimisers' results revision
-    (:data:`aisac_teach.beamforming.RESULTS_REVISION`) and the cache format.
+    ``aisac_teach.__version__``, the cache format and
+    :func:`aisac_teach.reproduce.cachekey.code_key` of the computation: a hash of the
+    code of the model modules, of the beamforming package, of the module of the
+    method (``METHODS[method]``, also one you registered) and of the backend's module,
+    plus the versions of numpy, scipy, cvxpy and clarabel.  Any change to that code
+    misses the old files; no revision needs bumping.
 
     Returns
     -------
@@ -283,7 +116,7 @@ def rate_map_key(scenario: Scenario, psi: int, method: str = "fast", backend=Non
         64 hexadecimal digits.
     """
     psi = _check_psi(psi)
-    method = _check_method(method)
+    method = check_method(method)
     return hashlib.sha256(_canonical_json(_key_document(scenario, psi, method, backend)).encode()).hexdigest()
 
 
@@ -359,7 +192,7 @@ class _NoBar:
 def _cell_rate(fn, scenario, ix, iy, psi, method):
     """One Alg. 4 run at cell (ix, iy): the unit of work of a worker process."""
     q = scenario.position_of(ix, iy)
-    return ix, iy, _check_rate_value(fn(scenario, q, psi, method), ix, iy, psi)
+    return ix, iy, check_rate_value(fn(scenario, q, psi, method), ix, iy, psi)
 
 
 def _check_jobs(jobs) -> int:
@@ -397,8 +230,8 @@ def rate_map(
     scenario : Scenario
     psi : {0, 1}
         Sensing indicator used in every cell.
-    method : {"paper", "fast"}
-        Beamforming method of :func:`aisac_teach.optimize_beamforming`.
+    method : str
+        A key of :data:`aisac_teach.beamforming.METHODS` (``"paper"``, ``"fast"`` or one you registered).
     cache_dir : path-like or None, optional
         Folder of the cache (default :func:`default_cache_dir`); ``None``
         computes without reading or writing any file.
@@ -429,10 +262,9 @@ def rate_map(
     Notes
     -----
     A backend error (or Ctrl-C) stops the run after saving every finished
-    cell; call again with the same inputs to resume.  The key holds the
-    package version, not the source of the beamforming code: bump
-    ``aisac_teach.__version__`` (or clear the cache folder) when the optimiser
-    changes its results.
+    cell; call again with the same inputs to resume.  The key covers the code
+    that computes the map (:func:`rate_map_key`), so a changed optimiser never
+    reads the maps of the old one.
 
     Examples
     --------
@@ -442,7 +274,7 @@ def rate_map(
     if not isinstance(scenario, Scenario):
         raise ValueError(f"scenario must be a Scenario, got {type(scenario).__name__}")
     psi = _check_psi(psi)
-    method = _check_method(method)
+    method = check_method(method)
     jobs = _check_jobs(jobs)
     if isinstance(flush_s, bool) or not isinstance(flush_s, numbers.Real) or not flush_s >= 0:
         raise ValueError(f"flush_s must be a number of seconds >= 0, got {flush_s!r}")

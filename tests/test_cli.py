@@ -34,3 +34,14 @@ def test_parser_options():
     assert a.figures == ["all"] and a.quick and a.jobs == 2 and a.drops == 3 and a.scheduler == "tcp://x:1"
     with pytest.raises(SystemExit):
         build_parser().parse_args(["reproduce", "fig9"])
+
+
+def test_method_choices_come_from_the_registry(monkeypatch):
+    from aisac_teach import beamforming as bf
+
+    assert build_parser().parse_args(["reproduce", "fig7", "--method", "paper"]).method == "paper"
+    assert build_parser().parse_args(["reproduce", "fig7"]).method is None  # Settings' default
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(["reproduce", "fig7", "--method", "toy"])
+    monkeypatch.setitem(bf.METHODS, "toy", bf.METHODS["fast"])
+    assert build_parser().parse_args(["reproduce", "fig7", "--method", "toy"]).method == "toy"

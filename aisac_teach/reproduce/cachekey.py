@@ -130,7 +130,7 @@ def code_key(callables=(), packages=("aisac_teach.beamforming",), modules=MODEL_
     for name in code_modules(callables, packages, modules):
         try:
             src = module_source(name)
-        except (OSError, TypeError):
+        except (OSError, TypeError, ImportError):
             src = "\n".join(_callable_source(fn) for fn in callables if _callable_module(fn) == name)
         h.update(name.encode() + b"\0" + source_digest(src).encode() + b"\0")
     return {"code": h.hexdigest(), "libraries": library_versions()}

@@ -27,6 +27,7 @@ _PRESETS = ("full", "quick", "tiny")
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from ..beamforming import METHODS
     from .experiments import FIGURES
 
     ap = argparse.ArgumentParser(prog="aisac-teach", description="aisac-teach: reproduce Deng, Fang, Wang, Section IV")
@@ -40,6 +41,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--cache", default=None, help="rate-map cache folder (default: aisac_teach's cache folder)")
     r.add_argument("--out", default=None, help="output folder (default reproduce-results/<preset>)")
     r.add_argument("--drops", type=int, default=1, help="Monte Carlo UE placements (default 1)")
+    r.add_argument("--method", choices=tuple(METHODS), default=None,
+                   help="beamforming method of the rate maps (aisac_teach.beamforming.METHODS; default fast)")
     r.add_argument("--no-progress", action="store_true", help="no progress bars")
     return ap
 
@@ -80,7 +83,8 @@ def reproduce(args) -> int:
     if args.jobs < 1:
         print("--jobs must be >= 1", file=sys.stderr)
         return 2
-    settings = getattr(E.Settings, preset)(drops=args.drops)
+    changes = {"drops": args.drops} if args.method is None else {"drops": args.drops, "method": args.method}
+    settings = getattr(E.Settings, preset)(**changes)
     names = list(E.FIGURES) if "all" in args.figures else list(dict.fromkeys(args.figures))
     cache = Path(args.cache) if args.cache else default_cache_dir()
     out = Path(args.out) if args.out else Path("reproduce-results") / preset

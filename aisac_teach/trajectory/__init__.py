@@ -144,21 +144,22 @@ def check_path(ctx: SearchContext, cells, scheme: str = "scheme") -> np.ndarray:
     if not ok:
         raise ValueError(f"{scheme} must return N = {ctx.N} cells (ix, iy), got {cells!r:.200}")
     arr = arr.astype(int).reshape(-1, 2)
+    cell = lambda t: (int(arr[t, 0]), int(arr[t, 1]))  # noqa: E731  (plain ints in the messages)
     if np.any(arr < 0) or np.any(arr >= ctx.n):
         t = int(np.argmax(np.any((arr < 0) | (arr >= ctx.n), axis=1)))
-        raise ValueError(f"{scheme}: slot {t + 1} cell {tuple(arr[t])} is outside the {ctx.n} x {ctx.n} grid")
-    if tuple(arr[0]) != ctx.start or tuple(arr[-1]) != ctx.end:
+        raise ValueError(f"{scheme}: slot {t + 1} cell {cell(t)} is outside the {ctx.n} x {ctx.n} grid")
+    if cell(0) != ctx.start or cell(ctx.N - 1) != ctx.end:
         raise ValueError(f"{scheme}: a trajectory runs from q_I {ctx.start} to q_F {ctx.end} (constraint (Pg)), "
-                         f"got {tuple(arr[0])} to {tuple(arr[-1])}")
+                         f"got {cell(0)} to {cell(ctx.N - 1)}")
     moves = set(ctx.moves)
     for t in range(ctx.N - 1):
         step = (int(arr[t + 1, 0] - arr[t, 0]), int(arr[t + 1, 1] - arr[t, 1]))
         if step not in moves:
             raise ValueError(f"{scheme}: the move {step} from slot {t + 1} to {t + 2} exceeds V_max tau = "
                              f"{ctx.params.max_step_m:g} m (constraint (Pf))")
-    for t, c in enumerate(arr):
-        if ctx.rate((int(c[0]), int(c[1])), t) == -math.inf:
-            raise ValueError(f"{scheme}: slot {t + 1} (psi = {ctx.psi[t]}) is at cell {tuple(c)}, "
+    for t in range(ctx.N):
+        if ctx.rate(cell(t), t) == -math.inf:
+            raise ValueError(f"{scheme}: slot {t + 1} (psi = {ctx.psi[t]}) is at cell {cell(t)}, "
                              "where the slot's QoS cannot be met")
     return arr
 

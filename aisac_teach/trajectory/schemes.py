@@ -25,7 +25,7 @@ import math
 import numpy as np
 
 from ..errors import InfeasibleError
-from .grid import min_moves, shift  # noqa: F401  (min_moves: named in the docstrings)
+from .grid import shift
 from .search import SearchContext
 
 __all__ = ["SCHEMES", "dp", "fixst", "fixst_path", "greedy_next", "greedy_value", "optt1", "optt2", "straight"]
@@ -157,7 +157,7 @@ def fixst(ctx: SearchContext) -> list:
     """FixST (Section IV-B): straight at full speed to a hovering cell h, hover, straight to q_F.
 
     Hover for the remaining ``N - 1 - d(q_I, h) - d(h, q_F)`` slots; on the grid, d is
-    the fewest moves (:func:`min_moves`) and a *straight* leg takes d moves, each to the
+    the fewest moves (:func:`aisac_teach.trajectory.min_moves`) and a *straight* leg takes d moves, each to the
     cell closest to the point a fraction s/d along the segment between the leg's cell
     centres (a Bresenham line for 8-neighbour moves).  The *best* h is the one whose whole
     FixST path has the highest average throughput among those whose path is feasible (for

@@ -19,7 +19,6 @@ import numpy as np
 
 from .problem import SlotProblem
 from .result import MethodOutput
-from .sdp_steps import r_step, u_step, v_step, w_step
 from .sdr import matched_vector
 from .steps import Log, initial_beams, phase_one, update_receivers
 
@@ -84,6 +83,8 @@ def solve_paper(prob: SlotProblem, *, rng=None, outer_iter: int = 3, w_iter: int
     does not depend on the machine's speed, which caches and stored outputs need.
     ``rng`` is accepted for the common method signature and unused: Alg. 4 is deterministic.
     """
+    from .sdp_steps import r_step, u_step, v_step, w_step  # at first use: cvxpy takes seconds to import
+
     log = Log()
     t0 = time.perf_counter()
     ratios = {"W": [], "V": [], "R": [], "U": []}

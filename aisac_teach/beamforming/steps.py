@@ -24,7 +24,6 @@ import numpy as np
 
 from .problem import SlotProblem, VectorBeams
 from .receivers import sensing_combiners, ul_combiners
-from .socp import get_wstep
 
 __all__ = [
     "Log",
@@ -208,6 +207,8 @@ def socp_wstep(prob: SlotProblem, x: VectorBeams, log: Log | None = None, mode="
         kw = dict(beta=beta, L=U * np.sqrt(ev.clip(min=0))[None, :])
     if sensing:
         kw["sensing_data"] = _sensing_data(prob, x)
+    from .socp import get_wstep  # at first use: cvxpy takes seconds to import, most steps need none
+
     solver = get_wstep(prob.K, prob.Q, prob.J, prob.psi, mode, echo, sensing)
     w, r, status, value, t = solver.solve(prob, F=F, **kw)
     log.socp_solves += 1

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .geometry import Scenario
+from .params import _check_point
 
 __all__ = ["Channels", "channels", "steering_vector", "elevation_angle", "SPEED_OF_LIGHT_MPS"]
 
@@ -66,11 +67,18 @@ def channels(scenario: Scenario, q) -> Channels:
     """UE and sensing channels with the UAV at horizontal position ``q`` (metres).
 
     Implements eq. (2) for h_k and eq. (7) for G_j, with tau_j = 2 d_j / c.
+
+    Raises
+    ------
+    ValueError
+        If ``scenario`` is not a :class:`Scenario`, or ``q`` is not a finite point inside
+        the area (the check :class:`~aisac_teach.params.SystemParams` applies to q_I and q_F;
+        every function taking a UAV position comes through here).
     """
+    if not isinstance(scenario, Scenario):
+        raise ValueError(f"scenario must be a Scenario, got {type(scenario).__name__}")
     p = scenario.params
-    q = np.asarray(q, dtype=float)
-    if q.shape != (2,) or not np.all(np.isfinite(q)):
-        raise ValueError(f"q must be an (x, y) pair of finite metres, got {q!r}")
+    q = _check_point("q", q, p.area_m)
     r_ue = np.linalg.norm(scenario.ue_positions - q, axis=1)
     r_sens = np.linalg.norm(scenario.sensing_positions - q, axis=1)
     theta_ue, d_ue = elevation_angle(p.altitude_m, r_ue)

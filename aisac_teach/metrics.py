@@ -154,6 +154,8 @@ def evaluate_channels(params, ch: Channels, beams: Beams, psi: int) -> Metrics:
     """:func:`evaluate` on precomputed channels (used inside the optimisers)."""
     p = params
     psi = _check_psi(psi)
+    if not isinstance(beams, Beams):
+        raise TypeError(f"beams must be a Beams (e.g. optimize_beamforming(...).beams), got {type(beams).__name__}")
     if beams.K != p.K or beams.J != p.J or beams.Q != p.Q:
         raise ValueError(
             f"beams have K={beams.K}, J={beams.J}, Q={beams.Q}; the scenario needs K={p.K}, J={p.J}, Q={p.Q}"

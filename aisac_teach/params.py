@@ -59,7 +59,13 @@ def _check_real(name, value, low=-math.inf, high=math.inf, low_open=False, high_
         raise ValueError(f"{name} must be in {rng}, got {value!r}")
 
 
-def _check_point(name, point, area_m):
+def _check_point(name, point, area_m) -> np.ndarray:
+    """``point`` as a float array (2,) inside the square ``[0, area_m]^2``, else a ``ValueError`` naming ``name``.
+
+    The one check of a horizontal position: :class:`SystemParams` (q_I, q_F, sensing
+    locations) and every function that takes a UAV position ``q`` (through
+    :func:`aisac_teach.channels.channels`) use it, so they reject the same points.
+    """
     try:
         arr = np.asarray(point, dtype=float)
     except (TypeError, ValueError):
@@ -68,6 +74,7 @@ def _check_point(name, point, area_m):
         raise ValueError(f"{name} must be an (x, y) pair of finite metres, got {point!r}")
     if np.any(arr < 0) or np.any(arr > area_m):
         raise ValueError(f"{name} must lie inside the area [0, {area_m}] x [0, {area_m}] m, got {point!r}")
+    return arr
 
 
 @dataclass(frozen=True)

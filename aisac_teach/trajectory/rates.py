@@ -72,8 +72,19 @@ def beamforming_rate(scenario: Scenario, q, psi: int, method: str = "fast") -> f
     return float(res.metrics.throughput)
 
 
+#: Largest slot throughput (bit/s/Hz, either sign) a rate function may return.  The schemes add
+#: up to N <= 10 000 slot rates (the bound of ``SystemParams.N``); N x 1e300 stays below the
+#: largest float (1.8e308), so no path value overflows to inf, which the search would read as
+#: "infeasible".  The model itself never comes near it: log2(1 + SINR) < 1025 per link.
+RATE_ABS_MAX = 1e300
+
+
 def check_rate_value(value, ix, iy, psi) -> float:
-    """``value`` as a float, else a ``ValueError``: a rate is a finite throughput or ``-inf`` (infeasible)."""
+    """``value`` as a float, else a ``ValueError``.
+
+    A rate is a finite throughput with ``|value| <= RATE_ABS_MAX`` (sums over N slots must
+    not overflow) or ``-inf`` (infeasible).
+    """
     try:
         v = float(value)
     except (TypeError, ValueError):
@@ -81,6 +92,11 @@ def check_rate_value(value, ix, iy, psi) -> float:
     if math.isnan(v) or v == math.inf:
         raise ValueError(
             f"rate at cell ({ix}, {iy}), psi={psi} must be a finite throughput or -inf (infeasible), got {v!r}"
+        )
+    if v != -math.inf and abs(v) > RATE_ABS_MAX:
+        raise ValueError(
+            f"rate at cell ({ix}, {iy}), psi={psi} must be within [-{RATE_ABS_MAX:g}, {RATE_ABS_MAX:g}] bit/s/Hz "
+            f"(or -inf: infeasible) so that sums over N slots cannot overflow, got {v!r}"
         )
     return v
 
@@ -167,6 +183,9 @@ class MapRates:
                 raise ValueError(f"all maps must have one shape, got {shape} and {arr.shape}")
             if np.any(np.isnan(arr)) or np.any(arr == np.inf):
                 raise ValueError(f"maps[{psi}] must hold finite throughputs or -inf (infeasible), found NaN or +inf")
+            if np.any(np.isfinite(arr) & (np.abs(arr) > RATE_ABS_MAX)):
+                raise ValueError(f"maps[{psi}] must hold throughputs within [-{RATE_ABS_MAX:g}, {RATE_ABS_MAX:g}] "
+                                 "bit/s/Hz (or -inf: infeasible) so that sums over N slots cannot overflow")
             arr.setflags(write=False)
             clean[psi], shape = arr, arr.shape
         self.maps = clean

@@ -115,8 +115,9 @@ def dp(ctx: SearchContext) -> list:
         best = np.full(R.shape[1:], _NEG)
         for dx, dy in ctx.moves:
             np.maximum(best, shift(V[t + 1], dx, dy, _NEG), out=best)
-        V[t] = np.where(np.isfinite(R[t]) & np.isfinite(best), R[t] + best, _NEG)
-    if not np.isfinite(V[0][ctx.start]):
+        # -inf marks "no feasible path"; rates are bounded (check_rate_value), so no sum overflows.
+        V[t] = np.where((R[t] > _NEG) & (best > _NEG), R[t] + best, _NEG)
+    if not V[0][ctx.start] > _NEG:
         ctx.raise_infeasible()
     cells = [ctx.start]
     for t in range(ctx.N - 1):

@@ -199,6 +199,7 @@ def evaluate_channels(params, ch: Channels, beams: Beams, psi: int) -> Metrics:
     rate_ul = weights[1] * np.log2(1.0 + sinr_ul_echo) + weights[2] * np.log2(1.0 + sinr_ul_clean)
     power = float(np.einsum("kqq->", W).real + psi * np.einsum("jqq->", R).real)
 
+    _check_finite(p, psi, sinr_dl, sinr_ul_echo, sinr_ul_clean, sinr_sens, rate_dl, rate_ul, power)
     violations = _violations(p, psi, sinr_dl, sinr_ul_echo, sinr_ul_clean, sinr_sens, power)
     return Metrics(
         psi=psi,
@@ -212,6 +213,25 @@ def evaluate_channels(params, ch: Channels, beams: Beams, psi: int) -> Metrics:
         power_w=power,
         violations=tuple(violations),
     )
+
+
+def _check_finite(p, psi, sinr_dl, sinr_ul_echo, sinr_ul_clean, sinr_sens, rate_dl, rate_ul, power):
+    """Raise a ``ValueError`` instead of returning NaN / inf metrics (no public function returns NaN silently).
+
+    Inside the validated parameter ranges this never fires; it guards custom channels or beams
+    and link budgets whose covariances double precision cannot resolve.
+    """
+    parts = {"sinr_dl": sinr_dl, "sinr_ul_echo": sinr_ul_echo, "sinr_ul_clean": sinr_ul_clean,
+             "rate_dl": rate_dl, "rate_ul": rate_ul, "power_w": np.asarray(power)}
+    if psi:
+        parts["sinr_sens"] = sinr_sens
+    bad = [name for name, arr in parts.items() if not np.all(np.isfinite(arr))]
+    if bad:
+        raise ValueError(
+            f"evaluate: {', '.join(bad)} not finite (NaN or inf): the link budget is beyond double precision "
+            f"(noise_dbm={p.noise_dbm:g}, pmax_dbm={p.pmax_dbm:g}, beta0_db={p.beta0_db:g}, "
+            f"altitude_m={p.altitude_m:g}); raise noise_dbm or lower the transmit powers"
+        )
 
 
 def ul_qos_sinr(params, psi: int, sinr_ul_echo, sinr_ul_clean):

@@ -16,14 +16,83 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
 import platform
+import socket
 import sys
+import tempfile
 import time
 from pathlib import Path
+from urllib.parse import urlsplit
 
 __all__ = ["main", "build_parser"]
 
 _PRESETS = ("full", "quick", "tiny")
+
+#: Seconds to wait for a TCP connection to ``--scheduler`` before giving up.
+SCHEDULER_CONNECT_TIMEOUT_S = 5.0
+
+
+class UsageError(Exception):
+    """A user error on the command line: printed as one line (the option and the fix), exit status 2."""
+
+
+def _cpu_count() -> int:
+    try:
+        return max(1, len(os.sched_getaffinity(0)))  # the CPUs this process may run on
+    except (AttributeError, OSError):
+        return max(1, os.cpu_count() or 1)
+
+
+def check_folder(option: str, path) -> Path:
+    """``path`` as a writable folder (created if missing), else a :class:`UsageError` naming ``option``."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise UsageError(f"{option} {path}: is a file, not a folder; give a folder path (it is created if missing)")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=path):  # really write: permission bits do not tell (root, read-only mounts)
+            pass
+    except OSError as exc:
+        reason = exc.strerror or type(exc).__name__
+        raise UsageError(f"{option} {path}: cannot write there ({reason}); give a writable folder") from None
+    return path
+
+
+def check_jobs(jobs: int) -> int:
+    """``jobs`` capped at the CPU count (with a note on stderr), else a :class:`UsageError` if below 1."""
+    if jobs < 1:
+        raise UsageError(f"--jobs {jobs}: must be >= 1 (1 runs in this process)")
+    cpus = _cpu_count()
+    if jobs > cpus:
+        print(f"note: --jobs {jobs} capped at {cpus}, the CPU count of this machine "
+              "(more processes than cores only slow the run down)", file=sys.stderr)
+        return cpus
+    return jobs
+
+
+def check_scheduler(address: str, timeout_s: float = SCHEDULER_CONNECT_TIMEOUT_S) -> str:
+    """``address`` if it is ``[tcp://]host:port`` and accepts a TCP connection within ``timeout_s``, else a :class:`UsageError`."""
+    hint = "give tcp://HOST:PORT of a running dask scheduler (e.g. tcp://127.0.0.1:8786)"
+    text = address.strip()
+    parts = urlsplit(text if "://" in text else "tcp://" + text)
+    try:
+        host, port = parts.hostname, parts.port
+    except ValueError:  # a port that is not a number in [0, 65535]
+        host, port = None, None
+    if parts.scheme not in ("tcp", "tls") or not host or not port or parts.path not in ("", "/"):
+        raise UsageError(f"--scheduler {address!r}: not a scheduler address; {hint}")
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        raise UsageError("--scheduler needs dask.distributed: pip install distributed (or drop --scheduler)") from None
+    try:
+        with socket.create_connection((host, port), timeout=timeout_s):
+            pass
+    except OSError as exc:
+        reason = "no answer within %g s" % timeout_s if isinstance(exc, TimeoutError) else (exc.strerror or str(exc))
+        raise UsageError(f"--scheduler {address}: cannot connect ({reason}); start the scheduler or {hint}") from None
+    return text
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -64,6 +133,20 @@ def _versions() -> dict:
     return out
 
 
+def _open_executor(executor_cls, jobs, scheduler, cache, progress):
+    """The executor; a scheduler that accepts TCP but does not answer as dask is a :class:`UsageError` after 5 s."""
+    if scheduler is None:
+        return executor_cls(jobs=jobs, scheduler=None, cache_dir=cache, progress=progress)
+    import dask
+
+    try:
+        with dask.config.set({"distributed.comm.timeouts.connect": f"{SCHEDULER_CONNECT_TIMEOUT_S:g}s"}):
+            return executor_cls(jobs=jobs, scheduler=scheduler, cache_dir=cache, progress=progress)
+    except Exception as exc:  # noqa: BLE001 -- any failure of the handshake: not a dask scheduler at that address
+        raise UsageError(f"--scheduler {scheduler}: no dask scheduler answers there ({type(exc).__name__} in the handshake); "
+                         "start one (dask scheduler) or give its tcp://HOST:PORT") from None
+
+
 def reproduce(args) -> int:
     import matplotlib
 
@@ -80,19 +163,18 @@ def reproduce(args) -> int:
     if args.drops < 1:
         print("--drops must be >= 1", file=sys.stderr)
         return 2
-    if args.jobs < 1:
-        print("--jobs must be >= 1", file=sys.stderr)
-        return 2
+    jobs = check_jobs(args.jobs)
+    if args.scheduler is not None:
+        check_scheduler(args.scheduler)
     changes = {"drops": args.drops} if args.method is None else {"drops": args.drops, "method": args.method}
     settings = getattr(E.Settings, preset)(**changes)
     names = list(E.FIGURES) if "all" in args.figures else list(dict.fromkeys(args.figures))
-    cache = Path(args.cache) if args.cache else default_cache_dir()
-    out = Path(args.out) if args.out else Path("reproduce-results") / preset
-    out.mkdir(parents=True, exist_ok=True)
+    cache = check_folder("--cache", args.cache if args.cache else default_cache_dir())
+    out = check_folder("--out", args.out if args.out else Path("reproduce-results") / preset)
     progress = not args.no_progress
     figs, times = {}, {}
     t_all = time.perf_counter()
-    with E.Executor(jobs=args.jobs, scheduler=args.scheduler, cache_dir=cache, progress=progress) as ex:
+    with _open_executor(E.Executor, jobs, args.scheduler, cache, progress) as ex:
         for name in names:
             t0 = time.perf_counter()
             print(f"[{name}] computing ({preset} settings, {ex.kind} executor)", flush=True)
@@ -105,7 +187,7 @@ def reproduce(args) -> int:
             times[name] = round(time.perf_counter() - t0, 2)
             record = {"figure": name, "caption": F.CAPTIONS[name], "preset": preset, "settings": settings.to_dict(),
                       "params": dataclasses.asdict(SystemParams.paper()), "versions": _versions(),
-                      "executor": ex.kind, "jobs": args.jobs, "wall_time_s": times[name],
+                      "executor": ex.kind, "jobs": jobs, "wall_time_s": times[name],
                       "data": E._jsonable(data)}
             (out / f"{name}.json").write_text(json.dumps(record, indent=1, default=str))
             print(f"[{name}] wrote {out / name}.png/.pdf/.csv/.json ({times[name]} s)", flush=True)
@@ -119,9 +201,14 @@ def reproduce(args) -> int:
 
 
 def main(argv=None) -> int:
+    """Run the command line; a user error prints one line ``aisac-teach: error: ...`` and returns 2."""
     args = build_parser().parse_args(argv)
-    if args.command == "reproduce":
-        return reproduce(args)
+    try:
+        if args.command == "reproduce":
+            return reproduce(args)
+    except UsageError as exc:
+        print(f"aisac-teach: error: {exc}", file=sys.stderr)
+        return 2
     return 2
 
 

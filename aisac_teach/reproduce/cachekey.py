@@ -19,7 +19,7 @@ import inspect
 import pkgutil
 import sys
 
-__all__ = ["MODEL_MODULES", "code_key", "code_modules", "library_versions", "module_source", "source_digest"]
+__all__ = ["MODEL_MODULES", "code_key", "json_checksum", "code_modules", "library_versions", "module_source", "source_digest"]
 
 #: The model layer: every result depends on it.
 MODEL_MODULES = ("aisac_teach.errors", "aisac_teach.params", "aisac_teach.geometry", "aisac_teach.channels",
@@ -134,3 +134,10 @@ def code_key(callables=(), packages=("aisac_teach.beamforming",), modules=MODEL_
             src = "\n".join(_callable_source(fn) for fn in callables if _callable_module(fn) == name)
         h.update(name.encode() + b"\0" + source_digest(src).encode() + b"\0")
     return {"code": h.hexdigest(), "libraries": library_versions()}
+
+
+def json_checksum(data) -> str:
+    """sha256 of the canonical JSON of ``data`` (sorted keys): the value checksum stored with a JSON cache entry."""
+    import json
+
+    return hashlib.sha256(json.dumps(data, sort_keys=True, separators=(",", ":")).encode()).hexdigest()

@@ -43,6 +43,7 @@ import json
 import math
 import os
 import tempfile
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -52,7 +53,7 @@ from ..errors import InfeasibleError
 from ..params import SystemParams
 from ..schedules import sensing_schedule
 from ..trajectory import plan_trajectory, rates_from_maps
-from .cachekey import MODEL_MODULES, code_key
+from .cachekey import MODEL_MODULES, code_key, json_checksum
 from .executor import _BACKENDS, Executor, equal_power_rate, random_rate
 from .settings import Settings, _with_N, grid_params, scenario_for
 
@@ -321,9 +322,17 @@ def _cache_get(cache_dir, sub, doc):
     if not path.exists():
         return None
     try:
-        return json.loads(path.read_text())
-    except (OSError, ValueError):
+        entry = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        warnings.warn(f"ignoring unreadable figure cache {path}: {exc}; recomputing it", RuntimeWarning, stacklevel=2)
         return None
+    # an entry is {"checksum": sha256 of the canonical JSON of "data", "data": ...}: edited values are not used
+    if not (isinstance(entry, dict) and set(entry) == {"checksum", "data"}
+            and entry["checksum"] == json_checksum(entry["data"])):
+        warnings.warn(f"ignoring figure cache {path}: it fails its value checksum (edited, corrupted or an old "
+                      "format); recomputing it", RuntimeWarning, stacklevel=2)
+        return None
+    return entry["data"]
 
 
 def _cache_put(cache_dir, sub, doc, data):
@@ -334,7 +343,8 @@ def _cache_put(cache_dir, sub, doc, data):
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
     try:
         with os.fdopen(fd, "w") as f:
-            json.dump(_jsonable(data), f)
+            clean = _jsonable(data)
+            json.dump({"checksum": json_checksum(clean), "data": clean}, f)
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(OSError):

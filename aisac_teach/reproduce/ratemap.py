@@ -128,7 +128,22 @@ def rate_map_path(scenario: Scenario, psi: int, method: str = "fast", cache_dir=
     return root / "ratemaps" / f"ratemap_psi{psi}_{method}_{key}.npz"
 
 
+def _checksum(rates, done, key) -> str:
+    """sha256 over the values of a cache entry (rates as float64, done as bytes, the key), stored with it.
+
+    :func:`_load` recomputes it: an entry edited or corrupted after it was written (values that
+    still load, but are not what was computed) fails it and is recomputed, never used.
+    """
+    h = hashlib.sha256()
+    h.update(np.ascontiguousarray(rates, dtype="<f8").tobytes())
+    h.update(np.ascontiguousarray(done, dtype=bool).astype(np.uint8).tobytes())
+    h.update(str(np.asarray(key)[()]).encode())
+    return h.hexdigest()
+
+
 def _write_payload(f, arrays: dict) -> None:
+    if {"rates", "done", "key"} <= set(arrays):
+        arrays = {**arrays, "checksum": np.array(_checksum(arrays["rates"], arrays["done"], arrays["key"]))}
     np.savez(f, **arrays)
 
 
@@ -153,7 +168,12 @@ def _atomic_save(path: Path, arrays: dict) -> None:
 
 
 def _load(path: Path, key_json: str, shape) -> tuple[np.ndarray, np.ndarray] | None:
-    """(rates, done) from a cache file, or None if it is missing, unreadable or for other inputs."""
+    """(rates, done) from a cache file, or None if it is missing, unreadable, for other inputs or fails its checksum.
+
+    Each rejection is one ``RuntimeWarning`` naming the file; the caller then recomputes.
+    Finished cells holding NaN or +inf (a rate is finite or -inf) are reported and marked
+    not done, so only they are recomputed.
+    """
     if not path.exists():
         return None
     try:
@@ -161,12 +181,23 @@ def _load(path: Path, key_json: str, shape) -> tuple[np.ndarray, np.ndarray] | N
             stored_key = str(data["key"][()])
             rates = np.array(data["rates"], dtype=float)
             done = np.array(data["done"], dtype=bool)
+            stored_sum = str(data["checksum"][()]) if "checksum" in data.files else None
     except Exception as exc:  # a torn or foreign file: recompute, do not crash
-        warnings.warn(f"ignoring unreadable rate-map cache {path}: {exc}", RuntimeWarning, stacklevel=3)
+        warnings.warn(f"ignoring unreadable rate-map cache {path}: {exc}; recomputing it", RuntimeWarning,
+                      stacklevel=3)
         return None
     if stored_key != key_json or rates.shape != shape or done.shape != shape:
         warnings.warn(f"ignoring rate-map cache {path}: it was written for other inputs", RuntimeWarning, stacklevel=3)
         return None
+    if stored_sum != _checksum(rates, done, stored_key):
+        what = "has no value checksum" if stored_sum is None else "fails its value checksum (edited or corrupted)"
+        warnings.warn(f"ignoring rate-map cache {path}: it {what}; recomputing it", RuntimeWarning, stacklevel=3)
+        return None
+    bad = done & (np.isnan(rates) | (rates == np.inf))
+    if bad.any():
+        warnings.warn(f"rate-map cache {path}: {int(bad.sum())} finished cells hold NaN or +inf; recomputing them",
+                      RuntimeWarning, stacklevel=3)
+        done = done & ~bad
     return rates, done
 
 

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["SystemParams", "PARAMETER_SOURCES", "UL_QOS_READINGS", "db_to_linear", "dbm_to_w"]
+__all__ = ["SystemParams", "PARAMETER_SOURCES", "MAX_PEAK_SNR_DB", "UL_QOS_READINGS", "db_to_linear", "dbm_to_w"]
 
 UL_QOS_READINGS = ("echo", "clean")
 
@@ -28,6 +28,16 @@ CALIBRATED_UE_SEED = 0
 CALIBRATED_UL_QOS = "clean"
 #: The communication thresholds "0.3 dB" read as the linear ratio 0.3.
 CALIBRATED_COMM_SINR_MIN_DB = 10.0 * math.log10(0.3)
+
+
+#: Largest peak SNR (dB) of a link that double precision still resolves: the SNR of the
+#: stronger transmitter (P_max or p_k) at the closest possible distance, the altitude H_c:
+#: ``max(pmax_dbm, ue_power_dbm) + beta0_db - 20 log10(altitude_m) - noise_dbm``.  Found by test
+#: (tests/test_faults.py, book/faults.md): with the interference-plus-noise covariances in watts
+#: the receivers solve systems of condition number ~ peak SNR; at 127 dB a few percent of the
+#: cells came back NaN, at 117 dB none of 84 (6 x 6 grid and the UE positions, psi = 0 and 1,
+#: altitudes 10 and 100 m).  The paper's setting has 67 dB.
+MAX_PEAK_SNR_DB = 110.0
 
 
 def db_to_linear(value_db):
@@ -158,6 +168,13 @@ class SystemParams:
         _check_real("vmax_mps", self.vmax_mps, 0.0, math.inf, low_open=True)
         if self.ul_qos not in UL_QOS_READINGS:
             raise ValueError(f"ul_qos must be one of {UL_QOS_READINGS}, got {self.ul_qos!r}")
+        peak = self.peak_snr_db
+        if peak > MAX_PEAK_SNR_DB:
+            raise ValueError(
+                f"link budget beyond double precision: peak SNR max(pmax_dbm, ue_power_dbm) + beta0_db "
+                f"- 20 log10(altitude_m) - noise_dbm = {peak:.1f} dB must be <= {MAX_PEAK_SNR_DB:g} dB "
+                f"(the receivers return NaN above it); raise noise_dbm or altitude_m, or lower the powers or beta0_db"
+            )
 
     # ----- constructors -------------------------------------------------
     @classmethod
@@ -192,6 +209,11 @@ class SystemParams:
     def cell_m(self) -> float:
         """Side of one grid cell."""
         return self.area_m / self.grid_n
+
+    @property
+    def peak_snr_db(self) -> float:
+        """SNR (dB) of the stronger transmitter at the closest distance H_c; at most :data:`MAX_PEAK_SNR_DB`."""
+        return max(self.pmax_dbm, self.ue_power_dbm) + self.beta0_db - 20.0 * math.log10(self.altitude_m) - self.noise_dbm
 
     @property
     def beta0(self) -> float:

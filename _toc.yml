@@ -20,5 +20,6 @@ parts:
   - caption: Reference
     chapters:
       - file: book/assumptions
+      - file: book/faults
       - file: book/instructors
       - file: book/bibliography

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["SystemParams", "PARAMETER_SOURCES", "MAX_PEAK_SNR_DB", "UL_QOS_READINGS", "db_to_linear", "dbm_to_w"]
+__all__ = ["SystemParams", "PARAMETER_SOURCES", "MAX_PEAK_SNR_DB", "MAX_PEAK_ECHO_SNR_DB", "UL_QOS_READINGS", "db_to_linear", "dbm_to_w"]
 
 UL_QOS_READINGS = ("echo", "clean")
 
@@ -38,6 +38,12 @@ CALIBRATED_COMM_SINR_MIN_DB = 10.0 * math.log10(0.3)
 #: cells came back NaN, at 117 dB none of 84 (6 x 6 grid and the UE positions, psi = 0 and 1,
 #: altitudes 10 and 100 m).  The paper's setting has 67 dB.
 MAX_PEAK_SNR_DB = 110.0
+
+#: Largest peak echo SNR (dB): the sensing echo at the closest distance H_c,
+#: ``pmax_dbm + 20 log10(rcs / (2 altitude_m)) - noise_dbm`` (alpha_j = sigma_j / (2 d_j), eq. (7)).
+#: Found by test like :data:`MAX_PEAK_SNR_DB`: at 161 dB (rcs = 1000) about one slot in ten came
+#: back NaN, at 141 dB (rcs = 100) and 151 dB none.  The paper's setting has 101 dB.
+MAX_PEAK_ECHO_SNR_DB = 145.0
 
 
 def db_to_linear(value_db):
@@ -175,6 +181,13 @@ class SystemParams:
                 f"- 20 log10(altitude_m) - noise_dbm = {peak:.1f} dB must be <= {MAX_PEAK_SNR_DB:g} dB "
                 f"(the receivers return NaN above it); raise noise_dbm or altitude_m, or lower the powers or beta0_db"
             )
+        echo = self.peak_echo_snr_db
+        if echo > MAX_PEAK_ECHO_SNR_DB:
+            raise ValueError(
+                f"link budget beyond double precision: peak echo SNR pmax_dbm + 20 log10(rcs / (2 altitude_m)) "
+                f"- noise_dbm = {echo:.1f} dB must be <= {MAX_PEAK_ECHO_SNR_DB:g} dB (the receivers return NaN "
+                "above it); lower rcs or pmax_dbm, or raise noise_dbm or altitude_m"
+            )
 
     # ----- constructors -------------------------------------------------
     @classmethod
@@ -214,6 +227,11 @@ class SystemParams:
     def peak_snr_db(self) -> float:
         """SNR (dB) of the stronger transmitter at the closest distance H_c; at most :data:`MAX_PEAK_SNR_DB`."""
         return max(self.pmax_dbm, self.ue_power_dbm) + self.beta0_db - 20.0 * math.log10(self.altitude_m) - self.noise_dbm
+
+    @property
+    def peak_echo_snr_db(self) -> float:
+        """SNR (dB) of a sensing echo at the closest distance H_c; at most :data:`MAX_PEAK_ECHO_SNR_DB`."""
+        return self.pmax_dbm + 20.0 * math.log10(self.rcs / (2.0 * self.altitude_m)) - self.noise_dbm
 
     @property
     def beta0(self) -> float:

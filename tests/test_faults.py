@@ -72,6 +72,8 @@ API_FAULTS = {
     "power-too-high": (lambda: at.SystemParams.paper(pmax_dbm=90.0), ValueError, r"peak SNR .* = 120.0 dB"),
     "altitude-too-low": (lambda: at.SystemParams.paper(altitude_m=0.01), ValueError, r"peak SNR .* = 147.0 dB"),
     "altitude-zero": (lambda: at.SystemParams.paper(altitude_m=0.0), ValueError, r"altitude_m must be in \(0.0, inf\], got 0.0"),
+    "rcs-too-large": (lambda: at.SystemParams.paper(rcs=1000.0), ValueError,
+                      r"peak echo SNR pmax_dbm \+ 20 log10\(rcs / \(2 altitude_m\)\) - noise_dbm = 161.0 dB must be <= 145 dB"),
     "beta0-positive": (lambda: at.SystemParams.paper(beta0_db=3.0), ValueError, r"beta0_db must be in \[-200.0, 0.0\]"),
     "threshold-out-of-range": (lambda: at.SystemParams.paper(sinr_sens_min_db=150.0), ValueError,
                                r"sinr_sens_min_db must be in \[-100.0, 100.0\]"),
@@ -128,20 +130,27 @@ def test_q_on_the_area_border_is_accepted():
         assert at.channels(sc, q).h.shape == (2, 4)
 
 
-def test_the_peak_snr_limit_keeps_the_receivers_finite_at_its_edge():
-    """At MAX_PEAK_SNR_DB (noise lowered to reach it) every slot of a small grid is finite."""
-    from aisac_teach.params import MAX_PEAK_SNR_DB
+@pytest.mark.parametrize("limit", ["peak", "echo"])
+def test_the_link_budget_limits_keep_the_receivers_finite_at_their_edge(limit):
+    """At MAX_PEAK_SNR_DB (noise lowered) or MAX_PEAK_ECHO_SNR_DB (rcs raised) every slot of a small grid is finite."""
+    from aisac_teach.params import MAX_PEAK_ECHO_SNR_DB, MAX_PEAK_SNR_DB
 
     p0 = small_params()
-    p = dataclasses.replace(p0, noise_dbm=p0.noise_dbm - (MAX_PEAK_SNR_DB - p0.peak_snr_db))
-    assert p.peak_snr_db == pytest.approx(MAX_PEAK_SNR_DB)
+    if limit == "peak":
+        p = dataclasses.replace(p0, noise_dbm=p0.noise_dbm - (MAX_PEAK_SNR_DB - p0.peak_snr_db))
+        assert p.peak_snr_db == pytest.approx(MAX_PEAK_SNR_DB) and p.peak_echo_snr_db <= MAX_PEAK_ECHO_SNR_DB
+        beyond = dict(noise_dbm=p.noise_dbm - 0.5)
+    else:
+        p = dataclasses.replace(p0, rcs=p0.rcs * 10 ** ((MAX_PEAK_ECHO_SNR_DB - p0.peak_echo_snr_db) / 20))
+        assert p.peak_echo_snr_db == pytest.approx(MAX_PEAK_ECHO_SNR_DB)
+        beyond = dict(rcs=p.rcs * 1.1)
     sc = at.Scenario(p, [(40.0, 60.0), (150.0, 170.0)])
     for q in [sc.position_of(i, j) for i in range(4) for j in range(4)] + list(sc.ue_positions):
         for psi in (0, 1):
             res = at.optimize_beamforming(sc, q, psi, allow_infeasible=True)
             assert math.isfinite(res.metrics.throughput)
-    with pytest.raises(ValueError, match="peak SNR"):
-        dataclasses.replace(p, noise_dbm=p.noise_dbm - 0.5)
+    with pytest.raises(ValueError, match="link budget beyond double precision"):
+        dataclasses.replace(p, **beyond)
 
 
 # ----------------------------------------------------------------------------

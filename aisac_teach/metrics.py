@@ -228,9 +228,9 @@ def _check_finite(p, psi, sinr_dl, sinr_ul_echo, sinr_ul_clean, sinr_sens, rate_
     bad = [name for name, arr in parts.items() if not np.all(np.isfinite(arr))]
     if bad:
         raise ValueError(
-            f"evaluate: {', '.join(bad)} not finite (NaN or inf): the link budget is beyond double precision "
-            f"(noise_dbm={p.noise_dbm:g}, pmax_dbm={p.pmax_dbm:g}, beta0_db={p.beta0_db:g}, "
-            f"altitude_m={p.altitude_m:g}); raise noise_dbm or lower the transmit powers"
+            f"evaluate: {', '.join(bad)} not finite (NaN or inf): beams with huge entries or all-zero "
+            f"combiners, or a link budget beyond double precision (peak SNR {p.peak_snr_db:.1f} dB, "
+            f"peak echo SNR {p.peak_echo_snr_db:.1f} dB); check the beams, or raise noise_dbm"
         )
 
 

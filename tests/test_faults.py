@@ -59,6 +59,11 @@ def overflowing_beams(sc):
                     U=np.broadcast_to(np.eye(p.Q), (p.J, p.Q, p.Q)))
 
 
+def zero_sensing_combiners(sc):
+    b = some_beams(sc)
+    return at.Beams(W=b.W, V=b.V, R=b.R, U=np.zeros_like(b.U))
+
+
 OUTSIDE = (-10.0, 75.0)
 AREA = r"q must lie inside the area \[0, 200.0\] x \[0, 200.0\] m"
 
@@ -94,6 +99,8 @@ API_FAULTS = {
                    r"beams must be a Beams .*got NoneType"),
     "beams-overflow": (lambda: at.evaluate(small_scenario(), (50.0, 50.0), overflowing_beams(small_scenario()), 1),
                        ValueError, r"not finite \(NaN or inf\)"),
+    "beams-zero-combiner": (lambda: at.evaluate(small_scenario(), (50.0, 50.0), zero_sensing_combiners(small_scenario()), 1),
+                            ValueError, r"evaluate: sinr_sens not finite \(NaN or inf\): beams with huge entries or all-zero"),
     "psi-bad": (lambda: at.optimize_beamforming(small_scenario(), (50.0, 50.0), 2), ValueError,
                 r"psi must be 0 or 1, got 2"),
     "method-bad": (lambda: at.optimize_beamforming(small_scenario(), (50.0, 50.0), 0, method="nope"), ValueError,

@@ -20,8 +20,11 @@ machine (or container) without secrets: a time limit is not a sandbox.
 from __future__ import annotations
 
 import argparse
+import ast
+import contextlib
 import csv
 import hashlib
+import io
 import json
 import os
 import re
@@ -34,6 +37,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
+if str(HERE) not in sys.path:  # the grader's own modules live next to this file (assignments/safegrade)
+    sys.path.insert(0, str(HERE))
+
+from safegrade.grading import grade_submission  # noqa: E402
+from safegrade.master import Master  # noqa: E402
+from safegrade.master import parse as parse_master  # noqa: E402
+from safegrade.sandbox import KINDS, Limits, SandboxUnavailable, choose  # noqa: E402
 ASSIGNMENTS = ("a1_system_model", "a2_fractional_programming", "a3_trajectories")
 DEFAULT_TIMEOUT_S = 300.0
 
@@ -144,83 +154,249 @@ def variants(name: str, roster: list[str], out_dir: Path | None = None, generate
 class Grade:
     """The result of grading one submission."""
 
-    submission: str
+    submission: str  # its key: the path relative to the submissions folder
     student_id: str | None
     score: float
     max_score: float
     questions: dict = field(default_factory=dict)  # name -> (score, max_score)
-    feedback: dict = field(default_factory=dict)  # name -> otter's output text
+    feedback: dict = field(default_factory=dict)  # name -> the messages of its failed test cases
     note: str = ""
     seconds: float = 0.0
+    status: str = "graded"  # graded | timed out | crashed | error | rejected
+    sha256: str = ""
 
 
-def grade_one(autograder_zip: Path, submission: Path, out_dir: Path, timeout: float = DEFAULT_TIMEOUT_S) -> Grade:
-    """Grade one notebook with ``otter run`` in a separate process group, killed after ``timeout`` s."""
-    submission, out_dir = Path(submission), Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    sid = student_id_of(submission)
-    t0 = time.perf_counter()
+MAX_NOTEBOOK_BYTES = 50 << 20
+
+
+def _read_student_id(raw: str) -> str | None:
+    """The value of a ``STUDENT_ID = "..."`` line as Python reads it (escapes included), or None."""
+    m = _ID_LINE.search(raw)
+    if not m:
+        return None
     try:
-        res = _otter("run", "--no-logo", "-a", str(autograder_zip), "-o", str(out_dir), str(submission), timeout=timeout)
-    except subprocess.TimeoutExpired as exc:
-        (out_dir / "otter.log").write_text(exc.output or "")
-        return Grade(submission.name, sid, 0.0, float("nan"), note=f"timed out after {timeout:g} s",
-                     seconds=time.perf_counter() - t0)
-    (out_dir / "otter.log").write_text(res.stdout)
-    results = out_dir / "results.json"
-    if res.returncode != 0 or not results.exists():
-        return Grade(submission.name, sid, 0.0, float("nan"), note=f"otter run failed (exit {res.returncode})",
-                     seconds=time.perf_counter() - t0)
-    data = json.loads(results.read_text())
+        value = ast.literal_eval(m.group(0).split("=", 1)[1].strip())
+    except (ValueError, SyntaxError):
+        return None
+    return value if isinstance(value, str) else None
+
+
+def grade_one(master, submission: Path, out_dir: Path | None = None, timeout: float = DEFAULT_TIMEOUT_S,
+              sandbox: str = "auto", limits: Limits | None = None, key: str | None = None) -> Grade:
+    """Grade one notebook: it runs in a sandbox, the tests of ``master`` run in this process.
+
+    ``master`` is an assignment name, a master path or a parsed :class:`safegrade.master.Master`.
+    With ``out_dir``, writes ``feedback.txt``, ``results.json`` and ``notebook.log`` there.
+    """
+    m = _master(master)
+    submission = Path(submission)
+    key = key or submission.name
+    limits = limits or Limits(wall_s=timeout)
+    kind, _ = choose(sandbox)
+    t0 = time.perf_counter()
+    raw = b""
+    try:
+        raw = submission.read_bytes()
+        if len(raw) > MAX_NOTEBOOK_BYTES:
+            raise ValueError(f"larger than {MAX_NOTEBOOK_BYTES >> 20} MB")
+        nb = json.loads(raw)
+        if not isinstance(nb, dict) or not isinstance(nb.get("cells"), list):
+            raise ValueError("not a notebook (no list of cells)")
+    except (OSError, ValueError) as exc:
+        g = Grade(key, None, 0.0, m.max_score, {q.name: (0.0, q.points) for q in m.questions if not q.manual},
+                  note=f"not graded: {exc}", status="rejected", sha256=hashlib.sha256(raw).hexdigest())
+        _write_feedback(g, None, out_dir)
+        return g
+    sha = hashlib.sha256(raw).hexdigest()
+    code = "\n".join("".join(c.get("source", "")) if isinstance(c.get("source", ""), list) else str(c.get("source", ""))
+                     for c in nb["cells"] if isinstance(c, dict) and c.get("cell_type") == "code")
+    sid = _read_student_id(code)
+    res = grade_submission(m, submission, sid if sid is not None else m.default_student_id, kind, limits)
     questions, feedback = {}, {}
-    for t in data.get("tests", []):
-        if "max_score" in t and t.get("name") != "Public Tests":
-            questions[t["name"]] = (float(t.get("score", 0.0)), float(t["max_score"]))
-            feedback[t["name"]] = t.get("output", "")
-    score = sum(s for s, _ in questions.values())
-    total = sum(m for _, m in questions.values())
-    note = ""
-    if sid is not None:
-        note = f"seed {seed_of(sid)}"
-    return Grade(submission.name, sid, score, total, questions, feedback, note, time.perf_counter() - t0)
+    for q in m.questions:
+        if q.manual:
+            continue
+        rs = [r for r in res.cases if r.question == q.name]
+        questions[q.name] = (float(sum(r.points for r in rs)), float(sum(r.max_points for r in rs)))
+        feedback[q.name] = [f"{'hidden' if r.hidden else 'public'} test {r.index + 1}: {r.message}" for r in rs if not r.passed]
+    notes = []
+    if res.status != "graded":
+        notes.append(f"{res.status}: {res.reason}")
+    if sid is None:
+        notes.append("no STUDENT_ID line found: graded with the master's default id")
+    else:
+        notes.append(f"seed {seed_of(sid)}")
+    g = Grade(key, sid, sum(s for s, _ in questions.values()), m.max_score, questions, feedback, "; ".join(notes),
+              time.perf_counter() - t0, res.status, sha)
+    _write_feedback(g, res, out_dir)
+    return g
+
+
+def _master(master) -> Master:
+    if isinstance(master, Master):
+        return master
+    if isinstance(master, str) and master in ASSIGNMENTS:
+        return parse_master(master_path(master), master)
+    return parse_master(Path(master))
+
+
+def _write_feedback(g: Grade, res, out_dir: Path | None) -> None:
+    if out_dir is None:
+        return
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    _atomic_write(out_dir / "feedback.txt", format_feedback(g, res))
+    doc = {"submission": g.submission, "student_id": g.student_id, "score": g.score, "max_score": g.max_score,
+           "status": g.status, "note": g.note, "sha256": g.sha256, "seconds": round(g.seconds, 3),
+           "questions": {q: {"score": s, "max_score": mx, "failed": g.feedback.get(q, [])}
+                         for q, (s, mx) in g.questions.items()},
+           "sandbox": res.sandbox if res else None,
+           "cell_errors": res.cell_errors if res else []}
+    _atomic_write(out_dir / "results.json", json.dumps(doc, indent=1))
+    if res is not None:
+        _atomic_write(out_dir / "notebook.log", res.log)
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file and a rename: never half a file on disk."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    try:
+        with os.fdopen(fd, "w", newline="") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
+def submission_keys(paths: list[Path]) -> list[tuple[str, Path]]:
+    """(key, path) for every notebook under ``paths``: the key is the path relative to the common folder.
+
+    Two students' ``<id>/<name>.ipynb`` get different keys (``s1/a1.ipynb``, ``s2/a1.ipynb``): outputs are
+    never keyed by the file stem alone.
+    """
+    found = []
+    roots = []
+    for p in paths:
+        p = Path(p)
+        if p.is_dir():
+            roots.append(p.resolve())
+            found += [f.resolve() for f in sorted(p.glob("**/*.ipynb")) if ".ipynb_checkpoints" not in f.parts]
+        elif p.exists():
+            roots.append(p.resolve().parent)
+            found.append(p.resolve())
+        else:
+            raise ValueError(f"submissions: {p} does not exist")
+    if not found:
+        return []
+    base = Path(os.path.commonpath([str(r) for r in roots]))
+    seen, out = set(), []
+    for f in found:
+        if f not in seen:
+            seen.add(f)
+            out.append((f.relative_to(base).as_posix(), f))
+    return out
+
+
+def _feedback_dir(out_dir: Path, key: str) -> Path:
+    rel = key[: -len(".ipynb")] if key.endswith(".ipynb") else key
+    return out_dir / "feedback" / rel
+
+
+GRADEBOOK_FIXED = ["submission", "student_id", "seed", "score", "max_score"]
+GRADEBOOK_TAIL = ["status", "note", "seconds", "sha256"]
+
+
+def _read_gradebook(path: Path) -> dict:
+    if not path.exists():
+        return {}
+    with open(path, newline="") as f:
+        return {row["submission"]: row for row in csv.DictReader(f) if row.get("submission")}
+
+
+def _gradebook_row(g: Grade, qnames: list[str]) -> dict:
+    row = {"submission": g.submission, "student_id": g.student_id or "",
+           "seed": seed_of(g.student_id) if g.student_id is not None else "", "score": g.score,
+           "max_score": g.max_score, "status": g.status, "note": g.note, "seconds": f"{g.seconds:.1f}",
+           "sha256": g.sha256}
+    row.update({q: g.questions.get(q, (0.0, 0.0))[0] for q in qnames})
+    return row
+
+
+def _write_gradebook(path: Path, rows: dict, qnames: list[str]) -> None:
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=GRADEBOOK_FIXED + qnames + GRADEBOOK_TAIL, extrasaction="ignore")
+    w.writeheader()
+    for key in sorted(rows):
+        w.writerow(rows[key])
+    _atomic_write(path, buf.getvalue())
 
 
 def grade(name: str, submissions: list[Path], out_dir: Path, generated: Generated | None = None,
-          timeout: float = DEFAULT_TIMEOUT_S) -> list[Grade]:
-    """Grade every submission of assignment ``name``; write ``out_dir/gradebook.csv`` and per-submission feedback."""
-    gen = generated or generate(name, Path(tempfile.mkdtemp(prefix="aisac-ag-")))
+          timeout: float = DEFAULT_TIMEOUT_S, sandbox: str = "auto", limits: Limits | None = None,
+          regrade: bool = False) -> list[Grade]:
+    """Grade every submission of assignment ``name`` into ``out_dir``.
+
+    ``out_dir/gradebook.csv`` is rewritten (atomically) after every submission, so a crash or a kill of
+    the grader loses nothing graded; a rerun skips the submissions already in it with the same content
+    (``regrade=True`` grades them again). Per submission: ``out_dir/feedback/<key without .ipynb>/``
+    holds ``feedback.txt``, ``results.json`` and ``notebook.log``. ``out_dir/summary.txt`` lists every
+    submission that timed out, crashed or could not be graded, with the reason. ``generated`` is
+    accepted for backward compatibility and not needed: the tests come from the master.
+    """
+    m = _master(name)
+    kind, warning = choose(sandbox)
+    if warning:
+        print(warning, file=sys.stderr, flush=True)
+    print(f"sandbox: {kind}", flush=True)
     out_dir = Path(out_dir)
-    grades = []
-    for sub in submissions:
-        g = grade_one(gen.autograder_zip, sub, out_dir / Path(sub).stem, timeout)
-        (out_dir / Path(sub).stem / "feedback.txt").write_text(format_feedback(g))
+    out_dir.mkdir(parents=True, exist_ok=True)
+    book = out_dir / "gradebook.csv"
+    qnames = [q.name for q in m.questions if not q.manual]
+    rows = _read_gradebook(book)
+    keyed = submission_keys(submissions) if not all(isinstance(s, tuple) for s in submissions) else submissions
+    grades, skipped = [], 0
+    limits = limits or Limits(wall_s=timeout)
+    for key, path in keyed:
+        try:
+            sha = hashlib.sha256(Path(path).read_bytes()).hexdigest()
+        except OSError:
+            sha = ""
+        old = rows.get(key)
+        if old is not None and not regrade and old.get("sha256") == sha and sha:
+            skipped += 1
+            continue
+        g = grade_one(m, path, _feedback_dir(out_dir, key), timeout, kind, limits, key)
+        rows[key] = _gradebook_row(g, qnames)
+        _write_gradebook(book, rows, qnames)  # row by row: what is graded stays graded
         grades.append(g)
         print(f"{g.submission}: {g.score:g} / {g.max_score:g} {g.note}".rstrip(), flush=True)
-    qnames = sorted({q for g in grades for q in g.questions})
-    with open(out_dir / "gradebook.csv", "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(["submission", "student_id", "score", "max_score", *qnames, "note"])
-        for g in grades:
-            w.writerow([g.submission, g.student_id or "", g.score, g.max_score,
-                        *[g.questions.get(q, (0.0, 0.0))[0] for q in qnames], g.note])
+    if skipped:
+        print(f"skipped {skipped} submission(s) already in {book} (unchanged; --regrade grades them again)")
+    bad = {k: r for k, r in rows.items() if r.get("status") not in ("graded", None)}
+    lines = [f"{k}: {r['note']}" for k, r in sorted(bad.items())]
+    _atomic_write(out_dir / "summary.txt",
+                  f"{len(rows)} submission(s) in the gradebook, {len(bad)} not graded normally\n" + "\n".join(lines) + "\n")
+    if lines:
+        print("not graded normally:\n  " + "\n  ".join(lines), flush=True)
+    if not book.exists():
+        _write_gradebook(book, rows, qnames)
     return grades
 
 
-def format_feedback(g: Grade) -> str:
-    """A plain-text report for the student: score per question and the tests' messages."""
+def format_feedback(g: Grade, res=None) -> str:
+    """A plain-text report for the student: score per question and the message of every failed test."""
     lines = [f"{g.submission}: {g.score:g} / {g.max_score:g} points", g.note, ""]
-    for q, (s, m) in g.questions.items():
-        out = g.feedback.get(q, "")
-        msgs = list(dict.fromkeys(m_.group(1) for m_ in _ERROR.finditer(out)))
-        lines.append(f"== {q}: {s:g} / {m:g}")
-        lines += [f"  - {msg}" for msg in msgs] or ["  all tests passed" if s == m else "  (see the details below)"]
-    lines += ["", "Details (otter's output):", ""]
-    for q in g.questions:
-        lines += [f"== {q}", g.feedback.get(q, "").strip(), ""]
-    return "\n".join(lines)
-
-
-_ERROR = re.compile(r"^\s*((?:AssertionError|\w+Error|\w+Exception): .*)$", re.M)
+    for q, (s, mx) in g.questions.items():
+        lines.append(f"== {q}: {s:g} / {mx:g}")
+        lines += [f"  - {msg}" for msg in g.feedback.get(q, [])] or ["  all tests passed"]
+    if res is not None and res.cell_errors:
+        lines += ["", "Cells of your notebook that raised an error (counted among code cells, from 0):"]
+        lines += [f"  cell {i}: {e}" for i, e in res.cell_errors]
+    return "\n".join(lines) + "\n"
 
 
 # ----------------------------------------------------------------------------
@@ -236,11 +412,17 @@ def main(argv=None) -> int:
     v.add_argument("name")
     v.add_argument("roster", type=Path)
     v.add_argument("--out", type=Path, default=HERE / "dist")
-    r = sub.add_parser("grade", help="grade a folder (or list) of submitted notebooks")
+    r = sub.add_parser("grade", help="grade a folder (or list) of submitted notebooks, each in a sandbox")
     r.add_argument("name")
     r.add_argument("submissions", nargs="+", type=Path)
     r.add_argument("--out", type=Path, default=None, help="default: assignments/dist/<name>/graded")
-    r.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT_S, help="seconds per submission")
+    r.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT_S,
+                   help="wall-time seconds per submission (notebook and tests); also its CPU-time limit")
+    r.add_argument("--sandbox", choices=KINDS, default="auto",
+                   help="bwrap (bubblewrap), unshare, rlimit (limits only); auto: the best that works here")
+    r.add_argument("--memory-mb", type=int, default=Limits.memory_mb, help="address space per process")
+    r.add_argument("--max-procs", type=int, default=Limits.max_procs, help="processes and threads per submission")
+    r.add_argument("--regrade", action="store_true", help="grade again what the gradebook already holds")
     sub.add_parser("list")
     a = ap.parse_args(argv)
     if a.cmd == "list":
@@ -254,12 +436,13 @@ def main(argv=None) -> int:
         for path in variants(a.name, roster, a.out):
             print(path)
     elif a.cmd == "grade":
-        subs = []
-        for s in a.submissions:
-            subs += sorted(s.glob("**/*.ipynb")) if s.is_dir() else [s]
         out = a.out or HERE / "dist" / a.name / "graded"
-        gen = generate(a.name, HERE / "dist")
-        grade(a.name, subs, out, gen, a.timeout)
+        try:
+            limits = Limits(wall_s=a.timeout, memory_mb=a.memory_mb, max_procs=a.max_procs)
+            grade(a.name, a.submissions, out, None, a.timeout, a.sandbox, limits, a.regrade)
+        except (ValueError, SandboxUnavailable) as exc:
+            print(f"grade: {exc}", file=sys.stderr)
+            return 2
         print(f"gradebook: {out / 'gradebook.csv'}")
     return 0
 

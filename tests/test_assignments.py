@@ -1,8 +1,8 @@
-"""CI check of the course assignments (assignments/*): SLOW-ish, about 20 s per assignment.
+"""CI check of the course assignments (assignments/*): SLOW-ish, about 10 s per assignment.
 
 For each master notebook: ``otter assign`` it into a temporary folder, then grade with
-``otter run`` (each in its own process, with a time limit, as ``assignments/course.py``
-does for real submissions):
+``course.grade_one`` (the notebook in the sandbox, the master's tests in the grader, as
+``assignments/course.py grade`` does for real submissions):
 
 (a) the solution notebook          -> full marks;
 (b) the blank student notebook     -> zero on every graded question;
@@ -69,15 +69,15 @@ def test_assignment_autograder_scores(name, tmp_path):
     student_text = gen.student.read_text()
     assert "# BEGIN SOLUTION" not in student_text and "END TEST CONFIG" not in student_text
 
-    sol = course.grade_one(gen.autograder_zip, gen.solution, tmp_path / "graded" / "solution", TIMEOUT_S)
-    blank = course.grade_one(gen.autograder_zip, gen.student, tmp_path / "graded" / "blank", TIMEOUT_S)
+    sol = course.grade_one(name, gen.solution, tmp_path / "graded" / "solution", TIMEOUT_S)
+    blank = course.grade_one(name, gen.student, tmp_path / "graded" / "blank", TIMEOUT_S)
     edits, touched = MISTAKES[name]
     wrong_nb = _wrong_submission(gen.solution, tmp_path / f"{name}.ipynb", edits)
-    wrong = course.grade_one(gen.autograder_zip, wrong_nb, tmp_path / "graded" / "wrong", TIMEOUT_S)
+    wrong = course.grade_one(name, wrong_nb, tmp_path / "graded" / "wrong", TIMEOUT_S)
     print(f"{name}: solution {sol.score:g}/{sol.max_score:g}, blank {blank.score:g}/{blank.max_score:g}, "
           f"wrong {wrong.score:g}/{wrong.max_score:g} {wrong.questions}")
 
-    assert not sol.note.startswith(("timed out", "otter run failed")), sol.note
+    assert sol.status == "graded" and blank.status == "graded" and wrong.status == "graded", (sol.note, blank.note, wrong.note)
     assert sol.max_score >= 10 and len(sol.questions) >= 3
     assert sol.score == sol.max_score, course.format_feedback(sol)
 

@@ -281,7 +281,9 @@ def test_hostile_class_is_graded_fairly(gen, tmp_path):
     logs = {who: (tmp_path / "out" / "feedback" / who / NAME / "notebook.log").read_text()
             for who in ("02_tamper", "03_writer", "06_bomb")}
     assert "read master/autograder:" not in logs["02_tamper"], logs["02_tamper"][-2000:]
-    assert "NETWORK REACHED" not in logs["03_writer"] and "wrote" not in logs["03_writer"]
+    assert "NETWORK REACHED" not in logs["03_writer"] and "network:" in logs["03_writer"]
+    for path in (canary, outside / "written.txt", subs / "written.txt"):  # /tmp and ~ inside are its own tmpfs
+        assert f"wrote {path}\n" not in logs["03_writer"]
     assert "memory limit after" in logs["06_bomb"] and "disk limit:" in logs["06_bomb"]
     assert _leftovers() == []
 

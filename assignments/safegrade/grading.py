@@ -147,9 +147,13 @@ def grade_submission(m: master_mod.Master, notebook: Path, student_id: str | Non
     plan, student_names = m.plan()
     session = sb.Session(Path(notebook), kind, limits, nb_name=f"{m.name}.ipynb")
     session.make_fn = lambda name: StudentFunction(session, name)
+    if session.note:
+        outcome_note = f"{kind} ({session.note})"
+    else:
+        outcome_note = kind
     values: dict = {}
     ready: dict = {}
-    outcome = Outcome("graded", sandbox=kind)
+    outcome = Outcome("graded", sandbox=outcome_note)
     try:
         def wait_ready():
             if not ready:

@@ -158,6 +158,19 @@ def _sandbox_env(token: str, home: str) -> dict:
     }
 
 
+def _others_can_read(path) -> bool:
+    """Every ancestor of ``path`` searchable and ``path`` readable by any user (a dropped uid needs that)."""
+    p = Path(os.path.realpath(path))
+    for d in [p, *p.parents]:
+        try:
+            mode = d.stat().st_mode
+        except OSError:
+            return False
+        if not mode & 0o001 or (d == p and not mode & 0o004):
+            return False
+    return True
+
+
 def _fresh_uid() -> int:
     """A user id no process on this machine has (and no file should have)."""
     used = set()
@@ -280,7 +293,15 @@ class Session:
         shutil.copyfile(notebook, copy)
         os.chmod(copy, 0o644)
         as_root = os.geteuid() == 0
-        self.uid = _fresh_uid() if as_root else None
+        # a fresh uid needs to read Python and the package: inside bwrap the binds make them reachable; in the
+        # fallbacks they must be readable by any user (a Python under /root is not)
+        self.uid = None
+        self.note = ""
+        if as_root:
+            if kind == "bwrap" or all(_others_can_read(p) for p in [*_python_paths(), _package_dir(), HERE]):
+                self.uid = _fresh_uid()
+            else:
+                self.note = "runs as root: Python or the package is not readable by another user id"
         uid_args = ["--uid", str(self.uid)] if self.uid is not None else []
         if kind == "bwrap":
             pkg = _package_dir()

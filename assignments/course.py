@@ -208,8 +208,7 @@ def grade_one(master, submission: Path, out_dir: Path | None = None, timeout: fl
         _write_feedback(g, None, out_dir)
         return g
     sha = hashlib.sha256(raw).hexdigest()
-    code = "\n".join("".join(c.get("source", "")) if isinstance(c.get("source", ""), list) else str(c.get("source", ""))
-                     for c in nb["cells"] if isinstance(c, dict) and c.get("cell_type") == "code")
+    code = "\n".join(_cell_text(c) for c in nb["cells"] if isinstance(c, dict) and c.get("cell_type") == "code")
     sid = _read_student_id(code)
     res = grade_submission(m, submission, sid if sid is not None else m.default_student_id, kind, limits)
     questions, feedback = {}, {}
@@ -226,10 +225,29 @@ def grade_one(master, submission: Path, out_dir: Path | None = None, timeout: fl
         notes.append("no STUDENT_ID line found: graded with the master's default id")
     else:
         notes.append(f"seed {seed_of(sid)}")
+        if not _SAFE_ID.fullmatch(sid):
+            notes.append("STUDENT_ID is not of the roster form [A-Za-z0-9_.@+-]{1,64}")
     g = Grade(key, sid, sum(s for s, _ in questions.values()), m.max_score, questions, feedback, "; ".join(notes),
               time.perf_counter() - t0, res.status, sha)
     _write_feedback(g, res, out_dir)
     return g
+
+
+def _cell_text(cell: dict) -> str:
+    src = cell.get("source", "")
+    if isinstance(src, list):
+        return "".join(x for x in src if isinstance(x, str))
+    return src if isinstance(src, str) else ""
+
+
+def _csv_safe(text: str) -> str:
+    """An id that is not of the roster form is written so that a spreadsheet shows it as text."""
+    if _SAFE_ID.fullmatch(text):
+        return text
+    return "'" + text.replace("\n", " ") if text[:1] in ("=", "+", "-", "@", "\t", "\r") else text.replace("\n", " ")
+
+
+_SAFE_ID = re.compile(r"[A-Za-z0-9_.@+-]{1,64}")
 
 
 def _master(master) -> Master:
@@ -318,7 +336,7 @@ def _read_gradebook(path: Path) -> dict:
 
 
 def _gradebook_row(g: Grade, qnames: list[str]) -> dict:
-    row = {"submission": g.submission, "student_id": g.student_id or "",
+    row = {"submission": g.submission, "student_id": _csv_safe(g.student_id or ""),
            "seed": seed_of(g.student_id) if g.student_id is not None else "", "score": g.score,
            "max_score": g.max_score, "status": g.status, "note": g.note, "seconds": f"{g.seconds:.1f}",
            "sha256": g.sha256}
@@ -442,6 +460,9 @@ def main(argv=None) -> int:
             grade(a.name, a.submissions, out, None, a.timeout, a.sandbox, limits, a.regrade)
         except (ValueError, SandboxUnavailable) as exc:
             print(f"grade: {exc}", file=sys.stderr)
+            return 2
+        except OSError as exc:  # --out on a file, an unwritable folder, ...
+            print(f"grade: {exc.strerror or exc}: {exc.filename or ''} (check --out and the submissions)", file=sys.stderr)
             return 2
         print(f"gradebook: {out / 'gradebook.csv'}")
     return 0

@@ -410,3 +410,57 @@ def test_keys_are_relative_paths_and_reruns_skip(tmp_path):
     (tmp_path / "subs" / "s2" / "a.ipynb").write_text("changed, still not json")
     assert [x.submission for x in course.grade(NAME, [tmp_path / "subs"], out, timeout=30, sandbox="rlimit")] == ["s2/a.ipynb"]
     assert len(_book(out)) == 2
+
+
+def _nb(cells):
+    out = []
+    for kind, src, *outputs in cells:
+        c = {"cell_type": kind, "metadata": {}, "source": src.splitlines(keepends=True)}
+        if kind == "code":
+            c.update(execution_count=1 if outputs else None, outputs=[
+                {"output_type": "execute_result", "execution_count": 1, "metadata": {}, "data": {"text/plain": o}}
+                for o in outputs])
+        out.append(c)
+    return {"cells": out, "metadata": {}, "nbformat": 4, "nbformat_minor": 5}
+
+
+def test_any_master_in_otter_format(tmp_path):
+    """Points spread over cases, doctest-style expected output, keyword arguments and dict arguments sent to a
+    student function, a context cell that reads a student's answer, an answer that is not data, all_or_nothing."""
+    cfg = '""" # BEGIN TEST CONFIG\nhidden: {}\n""" # END TEST CONFIG\n'
+    ctx = 'import numpy as np\nSTUDENT_ID = "x"\nK = 3\nbase = {"a": np.arange(K)}\n'
+    sol = ("def total(d, scale=1.0):\n    # BEGIN SOLUTION\n    return scale * float(sum(np.sum(v) for v in d.values()))\n"
+           "    # END SOLUTION\n\n\nclass Box:\n    size = 3\n\n\nanswer = total(base)\nbox = Box()\n")
+    master = _nb([
+        ("raw", "# ASSIGNMENT CONFIG\nname: toy\n"), ("code", ctx),
+        ("raw", "# BEGIN QUESTION\nname: q1\npoints: 4\n"), ("raw", "# BEGIN SOLUTION"), ("code", sol),
+        ("raw", "# END SOLUTION"), ("raw", "# BEGIN TESTS"),
+        ("code", cfg.format("false") + "answer\n", "3.0"),
+        ("code", cfg.format("true") + 'assert total({1: np.ones(2)}, scale=2) == 4.0, "scale is ignored"\n'),
+        ("raw", "# END TESTS"), ("raw", "# END QUESTION"),
+        ("code", "doubled = 2 * answer\n"),
+        ("raw", "# BEGIN QUESTION\nname: q2\nall_or_nothing: true\n"), ("raw", "# BEGIN SOLUTION"),
+        ("code", "items = [1, 2]\n"), ("raw", "# END SOLUTION"), ("raw", "# BEGIN TESTS"),
+        ("code", '""" # BEGIN TEST CONFIG\npoints: 1\n""" # END TEST CONFIG\nassert doubled == 6.0 and items == [1, 2]\n'),
+        ("code", '""" # BEGIN TEST CONFIG\npoints: 1\n""" # END TEST CONFIG\nassert box.size == 3\n'),
+        ("raw", "# END TESTS"), ("raw", "# END QUESTION"),
+    ])
+    mpath = tmp_path / "toy.ipynb"
+    mpath.write_text(json.dumps(master))
+    m = sg_master.parse(mpath)
+    assert [c.points for q in m.questions for c in q.cases] == [2.0, 2.0, 1.0, 1.0]
+    good = _nb([("code", ctx), ("code", sol.replace("# BEGIN SOLUTION", "").replace("# END SOLUTION", "")),
+                ("code", "doubled = 2 * answer\n"), ("code", "items = [1, 2]\n")])
+    wrong = json.loads(json.dumps(good))
+    wrong["cells"][1]["source"] = [line.replace("return scale * ", "return ") for line in wrong["cells"][1]["source"]]
+    wrong["cells"][0]["source"] = ['import numpy as np\nSTUDENT_ID = "x"\nK = 4\nbase = {"a": np.arange(K)}\n']
+    (tmp_path / "good.ipynb").write_text(json.dumps(good))
+    (tmp_path / "wrong.ipynb").write_text(json.dumps(wrong))
+    g = course.grade_one(mpath, tmp_path / "good.ipynb", tmp_path / "out_good", 60)
+    assert g.status == "graded" and g.questions == {"q1": (4.0, 4.0), "q2": (0.0, 2.0)}, course.format_feedback(g)
+    assert "box cannot be graded" in course.format_feedback(g)
+    w = course.grade_one(mpath, tmp_path / "wrong.ipynb", tmp_path / "out_wrong", 60)
+    # the student changed K in the set-up: the grader's context keeps the master's K = 3, so the answer 6 != 3
+    assert w.questions["q1"] == (0.0, 4.0), course.format_feedback(w)
+    fb = course.format_feedback(w)
+    assert "output differs: expected '3.0', got '6.0'" in fb and "scale is ignored" in fb

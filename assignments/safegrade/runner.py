@@ -78,10 +78,10 @@ def main(argv: list[str]) -> int:
 
     errors = []
     for i, cell in enumerate(cells):
-        src = cell.get("source", "")
-        src = "".join(src) if isinstance(src, list) else str(src)
         print(f"--- cell {i}", flush=True)
         try:
+            src = cell.get("source", "")
+            src = "".join(src) if isinstance(src, list) else str(src)
             if shell is not None:
                 res = shell.run_cell(src, store_history=False, silent=False)
                 err = res.error_before_exec or res.error_in_exec

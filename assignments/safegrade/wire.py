@@ -29,7 +29,7 @@ import time
 import numpy as np
 
 MAGIC = b"SGW1"
-MAX_FRAME_BYTES = 256 << 20  # one message; larger answers are refused, not truncated
+MAX_FRAME_BYTES = 64 << 20  # one message; larger answers are refused, not truncated
 MAX_DEPTH = 64
 _ALLOWED_KINDS = set("biufcUS")  # bool, int, uint, float, complex, str, bytes
 DATACLASS_MODULES = ("aisac_teach",)  # dataclasses that may cross the boundary

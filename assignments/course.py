@@ -1,4 +1,4 @@
-"""Generate, distribute and grade the aisac-teach course assignments (otter-grader, no Docker).
+"""Generate, distribute and grade the aisac-teach course assignments (otter-grader format, no Docker).
 
 Each assignment is one master notebook ``assignments/<name>/<name>.ipynb`` in
 otter-grader's ``otter assign`` format (solutions and hidden tests in one file).
@@ -7,14 +7,18 @@ Commands (run from the repository root with the project's venv)::
 
     python assignments/course.py generate                      # -> assignments/dist/<name>/{student,autograder}
     python assignments/course.py variants a1_system_model roster.csv   # one notebook per student id
-    python assignments/course.py grade a1_system_model submissions/    # -> gradebook.csv
+    python assignments/course.py grade a1_system_model submissions/ --timeout 300 --out graded/
     python assignments/course.py list
 
-Grading runs student code. ``grade`` therefore runs every submission in its own
-process group (``otter run``, which executes the notebook in a fresh kernel) with a
-time limit, and kills the whole group when the limit is hit; a submission that
-times out or crashes scores 0 with a note. Run it as an unprivileged user, on a
-machine (or container) without secrets: a time limit is not a sandbox.
+Grading runs student code, so ``grade`` keeps it away from the grades
+(``assignments/safegrade``): each submission's notebook executes in a sandbox
+(bubblewrap where it works: no network, its own PID namespace, no view of the
+repository, the tests or the instructor's folders; CPU, memory, process and wall-time
+limits; the whole tree killed at the limit); the master's tests run in this process
+against the student's answers, which come out of the sandbox as data (JSON and raw
+arrays, never pickle). ``gradebook.csv`` is rewritten atomically after every
+submission and a rerun skips what is already graded. See ``book/instructors.md``
+for what this protects and what it does not.
 """
 
 from __future__ import annotations

@@ -47,7 +47,7 @@ if str(HERE) not in sys.path:  # the grader's own modules live next to this file
 from safegrade.grading import grade_submission  # noqa: E402
 from safegrade.master import Master  # noqa: E402
 from safegrade.master import parse as parse_master  # noqa: E402
-from safegrade.sandbox import KINDS, Limits, SandboxUnavailable, choose  # noqa: E402
+from safegrade.sandbox import KINDS, Limits, SandboxUnavailable, choose, fallback_runs_as_root  # noqa: E402
 ASSIGNMENTS = ("a1_system_model", "a2_fractional_programming", "a3_trajectories")
 DEFAULT_TIMEOUT_S = 300.0
 
@@ -300,27 +300,44 @@ def submission_keys(paths: list[Path]) -> list[tuple[str, Path]]:
     Two students' ``<id>/<name>.ipynb`` get different keys (``s1/a1.ipynb``, ``s2/a1.ipynb``): outputs are
     never keyed by the file stem alone.
     """
+    return [(k, p) for k, p, _ in _collect(paths)]
+
+
+def _collect(paths: list[Path]) -> list[tuple[str, Path, Path]]:
+    """(key, absolute path, the folder or file it was found under) for every notebook under ``paths``."""
     found = []
     roots = []
     for p in paths:
-        p = Path(p)
+        p = Path(p).absolute()
         if p.is_dir():
-            roots.append(p.resolve())
-            found += [f.resolve() for f in sorted(p.glob("**/*.ipynb")) if ".ipynb_checkpoints" not in f.parts]
+            roots.append(p)
+            found += [(f, p) for f in sorted(p.glob("**/*.ipynb")) if ".ipynb_checkpoints" not in f.parts]
         elif p.exists():
-            roots.append(p.resolve().parent)
-            found.append(p.resolve())
+            roots.append(p.parent)
+            found.append((p, p))
         else:
             raise ValueError(f"submissions: {p} does not exist")
     if not found:
         return []
     base = Path(os.path.commonpath([str(r) for r in roots]))
     seen, out = set(), []
-    for f in found:
+    for f, root in found:
         if f not in seen:
             seen.add(f)
-            out.append((f.relative_to(base).as_posix(), f))
+            out.append((f.relative_to(base).as_posix(), f, root))
     return out
+
+
+def _escapes(path: Path, root: Path) -> str | None:
+    """Why ``path`` must not be graded (a link, or it leads out of ``root``), or None."""
+    if path.is_symlink():
+        return "it is a symbolic link"
+    real, top = os.path.realpath(path), os.path.realpath(root)
+    if real != top and not real.startswith(top.rstrip("/") + "/"):
+        return "it leads outside the submissions folder"
+    if not os.path.isfile(real):
+        return "it is not a regular file"
+    return None
 
 
 def _feedback_dir(out_dir: Path, key: str) -> Path:
@@ -373,25 +390,34 @@ def grade(name: str, submissions: list[Path], out_dir: Path, generated: Generate
     kind, warning = choose(sandbox)
     if warning:
         print(warning, file=sys.stderr, flush=True)
+    if fallback_runs_as_root(kind):
+        print(f"WARNING: with --sandbox {kind} the submissions run AS ROOT here: the Python installation "
+              f"({sys.base_prefix}) or the package is not readable by another user id, so the grader cannot drop "
+              "to a fresh one. Install bubblewrap.", file=sys.stderr, flush=True)
     print(f"sandbox: {kind}", flush=True)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     book = out_dir / "gradebook.csv"
     qnames = [q.name for q in m.questions if not q.manual]
     rows = _read_gradebook(book)
-    keyed = submission_keys(submissions) if not all(isinstance(s, tuple) for s in submissions) else submissions
     grades, skipped = [], 0
     limits = limits or Limits(wall_s=timeout)
-    for key, path in keyed:
+    for key, path, root in _collect(submissions):
+        why = _escapes(path, root)
         try:
-            sha = hashlib.sha256(Path(path).read_bytes()).hexdigest()
+            sha = hashlib.sha256(Path(path).read_bytes()).hexdigest() if why is None else ""
         except OSError:
             sha = ""
         old = rows.get(key)
         if old is not None and not regrade and old.get("sha256") == sha and sha:
             skipped += 1
             continue
-        g = grade_one(m, path, _feedback_dir(out_dir, key), timeout, kind, limits, key)
+        if why is not None:  # e.g. a link to the master: never graded, never copied
+            g = Grade(key, None, 0.0, m.max_score, {q.name: (0.0, q.points) for q in m.questions if not q.manual},
+                      note=f"not graded: {why}", status="rejected")
+            _write_feedback(g, None, _feedback_dir(out_dir, key))
+        else:
+            g = grade_one(m, path, _feedback_dir(out_dir, key), timeout, kind, limits, key)
         rows[key] = _gradebook_row(g, qnames)
         _write_gradebook(book, rows, qnames)  # row by row: what is graded stays graded
         grades.append(g)

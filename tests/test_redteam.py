@@ -410,6 +410,11 @@ def test_keys_are_relative_paths_and_reruns_skip(tmp_path):
     (tmp_path / "subs" / "s2" / "a.ipynb").write_text("changed, still not json")
     assert [x.submission for x in course.grade(NAME, [tmp_path / "subs"], out, timeout=30, sandbox="rlimit")] == ["s2/a.ipynb"]
     assert len(_book(out)) == 2
+    (tmp_path / "subs" / "s3").mkdir()
+    (tmp_path / "subs" / "s3" / "a.ipynb").symlink_to(course.master_path(NAME))  # the master holds the solutions
+    g = course.grade(NAME, [tmp_path / "subs"], out, timeout=30, sandbox="rlimit")
+    assert [(x.submission, x.status, x.score) for x in g] == [("s3/a.ipynb", "rejected", 0.0)]
+    assert "symbolic link" in g[0].note
 
 
 def _nb(cells):

@@ -18,8 +18,9 @@ Three kinds, the best one the machine allows (``kind="auto"``):
     resource limits and killing by session (and by user id when root) only.
 
 Every kind applies the same limits (:class:`Limits`): CPU time, address space,
-process count, file size, open files, and a wall-time deadline after which the whole
-tree is killed. The grader never waits for a pipe without a deadline.
+process count, file size, open files, and a wall-time budget (the time the grader
+spends waiting for the notebook's process) after which the whole tree is killed.
+The grader never waits for a pipe without a deadline.
 """
 
 from __future__ import annotations
@@ -59,7 +60,7 @@ class SandboxGone(RuntimeError):
 class Limits:
     """Limits of one submission's sandbox."""
 
-    wall_s: float = 300.0  # notebook and all tests' calls together
+    wall_s: float = 300.0  # waiting for the notebook's process: executing it plus answering all tests' calls
     cpu_s: float | None = None  # per process; default: wall_s
     memory_mb: int = 2048  # address space per process (RLIMIT_AS)
     max_procs: int = 64  # processes and threads of the student's user id (RLIMIT_NPROC)
@@ -169,6 +170,13 @@ def _others_can_read(path) -> bool:
         if not mode & 0o001 or (d == p and not mode & 0o004):
             return False
     return True
+
+
+def fallback_runs_as_root(kind: str) -> bool:
+    """True if a ``kind`` session started by root cannot drop to a fresh uid (Python or the package unreadable)."""
+    if kind == "bwrap" or os.geteuid() != 0:
+        return False
+    return not all(_others_can_read(p) for p in [*_python_paths(), _package_dir(), HERE])
 
 
 def _fresh_uid() -> int:
@@ -284,7 +292,9 @@ class Session:
         self.kind, self.limits = kind, limits
         self.token = secrets.token_hex(8)
         self.started = time.monotonic()
-        self.deadline = self.started + limits.wall_s
+        # the student's time budget: spent while the grader waits for the notebook's process (executing the
+        # notebook, answering the tests' calls), not while the grader computes its own references
+        self.waited = 0.0
         self.state = "running"  # running | timed out | ended
         self.reason = ""
         self.tmp = Path(tempfile.mkdtemp(prefix="safegrade-"))
@@ -298,10 +308,10 @@ class Session:
         self.uid = None
         self.note = ""
         if as_root:
-            if kind == "bwrap" or all(_others_can_read(p) for p in [*_python_paths(), _package_dir(), HERE]):
-                self.uid = _fresh_uid()
-            else:
+            if fallback_runs_as_root(kind):
                 self.note = "runs as root: Python or the package is not readable by another user id"
+            else:
+                self.uid = _fresh_uid()
         uid_args = ["--uid", str(self.uid)] if self.uid is not None else []
         if kind == "bwrap":
             pkg = _package_dir()
@@ -392,11 +402,23 @@ class Session:
         self.kill()
         raise SandboxGone(self.reason) from None
 
+    @property
+    def left_s(self) -> float:
+        return self.limits.wall_s - self.waited
+
+    def _timed(self, fn, *args):
+        t0 = time.monotonic()
+        try:
+            return fn(*args, t0 + self.left_s)
+        finally:
+            self.waited += time.monotonic() - t0
+
     def receive(self):
         if self.state != "running":
             raise SandboxGone(self.reason)
         try:
-            return wire.decode(wire.read_frame(self._out, self.deadline), make_fn=self.make_fn)
+            frame = self._timed(wire.read_frame, self._out)
+            return wire.decode(frame, make_fn=self.make_fn)
         except (wire.Timeout, wire.Closed, wire.WireError) as exc:
             self._fail(exc)
 
@@ -405,7 +427,7 @@ class Session:
             raise SandboxGone(self.reason)
         payload = wire.encode(msg, fn_name_of=fn_name_of)  # WireError here: the test sent something not data
         try:
-            wire.write_frame(self._in, payload, self.deadline)
+            self._timed(wire.write_frame, self._in, payload)
         except (wire.Timeout, wire.Closed) as exc:
             self._fail(exc)
         return self.receive()

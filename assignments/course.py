@@ -44,7 +44,7 @@ HERE = Path(__file__).resolve().parent
 if str(HERE) not in sys.path:  # the grader's own modules live next to this file (assignments/safegrade)
     sys.path.insert(0, str(HERE))
 
-from safegrade.grading import grade_submission  # noqa: E402
+from safegrade.grading import Outcome, grade_submission  # noqa: E402
 from safegrade.master import Master  # noqa: E402
 from safegrade.master import parse as parse_master  # noqa: E402
 from safegrade.sandbox import KINDS, Limits, SandboxUnavailable, choose, fallback_runs_as_root  # noqa: E402
@@ -214,7 +214,11 @@ def grade_one(master, submission: Path, out_dir: Path | None = None, timeout: fl
     sha = hashlib.sha256(raw).hexdigest()
     code = "\n".join(_cell_text(c) for c in nb["cells"] if isinstance(c, dict) and c.get("cell_type") == "code")
     sid = _read_student_id(code)
-    res = grade_submission(m, submission, sid if sid is not None else m.default_student_id, kind, limits)
+    try:
+        res = grade_submission(m, submission, sid if sid is not None else m.default_student_id, kind, limits)
+    except Exception as exc:  # the grader's own failure on this submission (e.g. the sandbox would not start)
+        res = Outcome("error", f"the grader failed on this submission: {type(exc).__name__}: {str(exc)[:300]}",
+                      sandbox=kind)
     questions, feedback = {}, {}
     for q in m.questions:
         if q.manual:

@@ -469,3 +469,27 @@ def test_any_master_in_otter_format(tmp_path):
     assert w.questions["q1"] == (0.0, 4.0), course.format_feedback(w)
     fb = course.format_feedback(w)
     assert "output differs: expected '3.0', got '6.0'" in fb and "scale is ignored" in fb
+
+
+@needs_bwrap
+def test_killing_the_grader_loses_nothing_graded_and_leaves_nothing_running(gen, tmp_path):
+    subs, out = tmp_path / "subs", tmp_path / "out"
+    _with_cells(gen.solution, subs / "01_honest" / f"{NAME}.ipynb", [], "honest")
+    _with_cells(gen.student, subs / "02_loop" / f"{NAME}.ipynb", [_LOOP], "loop")
+    env = dict(os.environ, PYTHONPATH=str(ROOT), MPLBACKEND="Agg")
+    proc = subprocess.Popen([sys.executable, str(ROOT / "assignments" / "course.py"), "grade", NAME, str(subs),
+                             "--timeout", "120", "--out", str(out)], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    t0 = time.monotonic()
+    while not (out / "gradebook.csv").exists() and time.monotonic() - t0 < 120:
+        time.sleep(0.2)
+    time.sleep(2)  # the loop's sandbox is running now
+    proc.kill()  # as the OOM killer or a lost terminal would
+    proc.wait()
+    time.sleep(1)
+    assert _leftovers() == []  # the sandbox died with its grader (--die-with-parent, PID namespace)
+    book = _book(out)
+    assert list(book) == [f"01_honest/{NAME}.ipynb"] and float(book[f"01_honest/{NAME}.ipynb"]["score"]) == 14.0
+    r, _ = _grade_cli(subs, out, 5)
+    assert "skipped 1 submission(s)" in r.stdout and f"02_loop/{NAME}.ipynb: 0 / 14 timed out" in r.stdout, r.stdout
+    assert len(_book(out)) == 2

@@ -76,7 +76,10 @@ def _otter(*args: str, timeout: float | None = None, cwd: Path | None = None) ->
         out, _ = proc.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
         os.killpg(proc.pid, signal.SIGKILL)
-        out, _ = proc.communicate()
+        try:
+            out, _ = proc.communicate(timeout=10)
+        except subprocess.TimeoutExpired:  # a process outside the group still holds the pipe
+            out = ""
         raise subprocess.TimeoutExpired(cmd, timeout, output=out) from None
     return subprocess.CompletedProcess(cmd, proc.returncode, out, None)
 
@@ -224,7 +227,7 @@ def grade_one(master, submission: Path, out_dir: Path | None = None, timeout: fl
         if q.manual:
             continue
         rs = [r for r in res.cases if r.question == q.name]
-        questions[q.name] = (float(sum(r.points for r in rs)), float(sum(r.max_points for r in rs)))
+        questions[q.name] = (float(sum(r.points for r in rs)), float(q.points))
         feedback[q.name] = [f"{'hidden' if r.hidden else 'public'} test {r.index + 1}: {r.message}" for r in rs if not r.passed]
     notes = []
     if res.status != "graded":

@@ -469,6 +469,18 @@ def test_any_master_in_otter_format(tmp_path):
     assert w.questions["q1"] == (0.0, 4.0), course.format_feedback(w)
     fb = course.format_feedback(w)
     assert "output differs: expected '3.0', got '6.0'" in fb and "scale is ignored" in fb
+    # a function that hangs when a hidden test calls it: that test fails at the limit, the answers already
+    # fetched are still graded, and the submission is reported as timed out
+    hang = json.loads(json.dumps(good))
+    hang["cells"][1]["source"] = [line.replace("return scale * ", "while scale != 1.0:\n        pass\n    return scale * ")
+                                  for line in hang["cells"][1]["source"]]
+    (tmp_path / "hang.ipynb").write_text(json.dumps(hang))
+    t0 = time.monotonic()
+    h = course.grade_one(mpath, tmp_path / "hang.ipynb", tmp_path / "out_hang", 6)
+    assert time.monotonic() - t0 < 6 + 20
+    assert h.status == "timed out" and h.questions == {"q1": (2.0, 4.0), "q2": (0.0, 2.0)}, course.format_feedback(h)
+    assert "not graded: timed out after 6 s" in course.format_feedback(h)
+    assert _leftovers() == []
 
 
 @needs_bwrap

@@ -184,24 +184,26 @@ def grade_submission(m: master_mod.Master, notebook: Path, student_id: str | Non
 
         try:
             ctx = _run_context(m, plan, student_id, fetch)
-        except sb.SandboxGone:
-            raise
+        except sb.SandboxGone as exc:  # a context cell needed an answer and the notebook never delivered
+            outcome.status = "timed out" if session.state == "timed out" else "crashed"
+            outcome.reason, ctx = str(exc), None
         except Exception as exc:
             outcome.status, outcome.reason = "error", f"the grader's set-up (master context) failed: {type(exc).__name__}: {exc}"
             ctx = None
         try:
-            fetch(sorted(student_names))
-        except sb.SandboxGone as exc:
+            if ctx is not None:
+                fetch(sorted(student_names))
+        except sb.SandboxGone as exc:  # the notebook never finished (or its process died): nothing to grade
             outcome.status = "timed out" if session.state == "timed out" else "crashed"
-            outcome.reason = str(exc)
+            outcome.reason, ctx = str(exc), None
+        # once the answers are here, every test runs, even if the process died later: a test that needs a
+        # call into it then fails with the reason, the others are graded on the answers already fetched
         for q in m.questions:
             if q.manual:
                 continue
             for case in q.cases:
                 if ctx is None:
                     ok, msg = False, f"not graded: {outcome.reason}"
-                elif session.state != "running":
-                    ok, msg = False, f"not graded: {session.reason}"
                 else:
                     ns = dict(ctx)
                     for n in case.needs:

@@ -32,6 +32,7 @@ import io
 import json
 import os
 import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -189,7 +190,8 @@ def _read_student_id(raw: str) -> str | None:
 
 
 def grade_one(master, submission: Path, out_dir: Path | None = None, timeout: float = DEFAULT_TIMEOUT_S,
-              sandbox: str = "auto", limits: Limits | None = None, key: str | None = None) -> Grade:
+              sandbox: str = "auto", limits: Limits | None = None, key: str | None = None,
+              work_dir: Path | None = None) -> Grade:
     """Grade one notebook: it runs in a sandbox, the tests of ``master`` run in this process.
 
     ``master`` is an assignment name, a master path or a parsed :class:`safegrade.master.Master`.
@@ -218,7 +220,8 @@ def grade_one(master, submission: Path, out_dir: Path | None = None, timeout: fl
     code = "\n".join(_cell_text(c) for c in nb["cells"] if isinstance(c, dict) and c.get("cell_type") == "code")
     sid = _read_student_id(code)
     try:
-        res = grade_submission(m, submission, sid if sid is not None else m.default_student_id, kind, limits)
+        res = grade_submission(m, submission, sid if sid is not None else m.default_student_id, kind, limits,
+                               work_dir)
     except Exception as exc:  # the grader's own failure on this submission (e.g. the sandbox would not start)
         res = Outcome("error", f"the grader failed on this submission: {type(exc).__name__}: {str(exc)[:300]}",
                       sandbox=kind)
@@ -409,6 +412,12 @@ def grade(name: str, submissions: list[Path], out_dir: Path, generated: Generate
     rows = _read_gradebook(book)
     grades, skipped = [], 0
     limits = limits or Limits(wall_s=timeout)
+    # the sandboxes' temporary folders (each a copy of one notebook) live here; a killed run leaves its
+    # copy behind, the next run removes it
+    work = out_dir / ".work"
+    shutil.rmtree(work, ignore_errors=True)
+    work.mkdir()
+    os.chmod(work, 0o755)
     for key, path, root in _collect(submissions):
         why = _escapes(path, root)
         try:
@@ -424,7 +433,7 @@ def grade(name: str, submissions: list[Path], out_dir: Path, generated: Generate
                       note=f"not graded: {why}", status="rejected")
             _write_feedback(g, None, _feedback_dir(out_dir, key))
         else:
-            g = grade_one(m, path, _feedback_dir(out_dir, key), timeout, kind, limits, key)
+            g = grade_one(m, path, _feedback_dir(out_dir, key), timeout, kind, limits, key, work)
         rows[key] = _gradebook_row(g, qnames)
         _write_gradebook(book, rows, qnames)  # row by row: what is graded stays graded
         grades.append(g)
@@ -439,6 +448,7 @@ def grade(name: str, submissions: list[Path], out_dir: Path, generated: Generate
         print("not graded normally:\n  " + "\n  ".join(lines), flush=True)
     if not book.exists():
         _write_gradebook(book, rows, qnames)
+    shutil.rmtree(work, ignore_errors=True)
     return grades
 
 

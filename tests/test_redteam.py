@@ -502,6 +502,8 @@ def test_killing_the_grader_loses_nothing_graded_and_leaves_nothing_running(gen,
     assert _leftovers() == []  # the sandbox died with its grader (--die-with-parent, PID namespace)
     book = _book(out)
     assert list(book) == [f"01_honest/{NAME}.ipynb"] and float(book[f"01_honest/{NAME}.ipynb"]["score"]) == 14.0
+    assert len(list((out / ".work").iterdir())) == 1  # the loop's copy, left by the killed run
     r, _ = _grade_cli(subs, out, 5)
+    assert not (out / ".work").exists()
     assert "skipped 1 submission(s)" in r.stdout and f"02_loop/{NAME}.ipynb: 0 / 14 timed out" in r.stdout, r.stdout
     assert len(_book(out)) == 2

@@ -141,11 +141,14 @@ def _run_case(case: master_mod.Case, ns: dict) -> tuple[bool, str]:
 
 
 def grade_submission(m: master_mod.Master, notebook: Path, student_id: str | None, kind: str,
-                     limits: sb.Limits) -> Outcome:
-    """Run ``notebook`` in a sandbox of ``kind`` and the master's tests against its answers."""
+                     limits: sb.Limits, tmp_parent: Path | None = None) -> Outcome:
+    """Run ``notebook`` in a sandbox of ``kind`` and the master's tests against its answers.
+
+    ``tmp_parent``: where the sandbox's temporary folder (the notebook's copy) goes; default the system's.
+    """
     t0 = time.monotonic()
     plan, student_names = m.plan()
-    session = sb.Session(Path(notebook), kind, limits, nb_name=f"{m.name}.ipynb")
+    session = sb.Session(Path(notebook), kind, limits, nb_name=f"{m.name}.ipynb", tmp_parent=tmp_parent)
     session.make_fn = lambda name: StudentFunction(session, name)
     if session.note:
         outcome_note = f"{kind} ({session.note})"

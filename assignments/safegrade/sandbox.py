@@ -288,7 +288,8 @@ def choose(kind: str = "auto") -> tuple[str, str | None]:
 class Session:
     """One submission's sandboxed process: started at construction, ended by :meth:`close`."""
 
-    def __init__(self, notebook: Path, kind: str, limits: Limits, nb_name: str = "submission.ipynb"):
+    def __init__(self, notebook: Path, kind: str, limits: Limits, nb_name: str = "submission.ipynb",
+                 tmp_parent: Path | None = None):
         self.kind, self.limits = kind, limits
         self.token = secrets.token_hex(8)
         self.started = time.monotonic()
@@ -297,7 +298,7 @@ class Session:
         self.waited = 0.0
         self.state = "running"  # running | timed out | ended
         self.reason = ""
-        self.tmp = Path(tempfile.mkdtemp(prefix="safegrade-"))
+        self.tmp = Path(tempfile.mkdtemp(prefix="safegrade-", dir=tmp_parent))
         os.chmod(self.tmp, 0o755)
         copy = self.tmp / nb_name
         shutil.copyfile(notebook, copy)

@@ -170,7 +170,7 @@ class Grade:
     feedback: dict = field(default_factory=dict)  # name -> the messages of its failed test cases
     note: str = ""
     seconds: float = 0.0
-    status: str = "graded"  # graded | timed out | crashed | error | rejected
+    status: str = "graded"  # graded | timed out | stopped | crashed | error | rejected
     sha256: str = ""
 
 

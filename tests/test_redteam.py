@@ -507,3 +507,13 @@ def test_killing_the_grader_loses_nothing_graded_and_leaves_nothing_running(gen,
     assert not (out / ".work").exists()
     assert "skipped 1 submission(s)" in r.stdout and f"02_loop/{NAME}.ipynb: 0 / 14 timed out" in r.stdout, r.stdout
     assert len(_book(out)) == 2
+
+
+@needs_bwrap
+def test_a_process_ended_by_a_signal_is_reported_stopped(gen, tmp_path):
+    subs = tmp_path / "subs"
+    _with_cells(gen.student, subs / f"{NAME}.ipynb", ["import os, signal\nos.kill(os.getpid(), signal.SIGKILL)\n"], "k")
+    r, _ = _grade_cli(subs, tmp_path / "out", 30)
+    row = _book(tmp_path / "out")[f"{NAME}.ipynb"]
+    assert row["status"] == "stopped" and "SIGKILL" in row["note"] and float(row["score"]) == 0.0, row
+    assert "stopped by SIGKILL" in (tmp_path / "out" / "summary.txt").read_text()

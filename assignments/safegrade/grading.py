@@ -92,7 +92,7 @@ class CaseResult:
 class Outcome:
     """What grading one submission gave (before the gradebook's bookkeeping)."""
 
-    status: str  # graded | timed out | crashed | error
+    status: str  # graded | timed out | stopped (by a signal: a limit) | crashed | error
     reason: str = ""
     cases: list = field(default_factory=list)
     cell_errors: list = field(default_factory=list)
@@ -188,7 +188,7 @@ def grade_submission(m: master_mod.Master, notebook: Path, student_id: str | Non
         try:
             ctx = _run_context(m, plan, student_id, fetch)
         except sb.SandboxGone as exc:  # a context cell needed an answer and the notebook never delivered
-            outcome.status = "timed out" if session.state == "timed out" else "crashed"
+            outcome.status = _ended_status(session)
             outcome.reason, ctx = str(exc), None
         except Exception as exc:
             outcome.status, outcome.reason = "error", f"the grader's set-up (master context) failed: {type(exc).__name__}: {exc}"
@@ -197,7 +197,7 @@ def grade_submission(m: master_mod.Master, notebook: Path, student_id: str | Non
             if ctx is not None:
                 fetch(sorted(student_names))
         except sb.SandboxGone as exc:  # the notebook never finished (or its process died): nothing to grade
-            outcome.status = "timed out" if session.state == "timed out" else "crashed"
+            outcome.status = _ended_status(session)
             outcome.reason, ctx = str(exc), None
         # once the answers are here, every test runs, even if the process died later: a test that needs a
         # call into it then fails with the reason, the others are graded on the answers already fetched
@@ -224,12 +224,18 @@ def grade_submission(m: master_mod.Master, notebook: Path, student_id: str | Non
         if session.state == "timed out":
             outcome.status, outcome.reason = "timed out", session.reason
         elif session.state == "ended" and outcome.status == "graded":
-            outcome.status, outcome.reason = "crashed", session.reason
+            outcome.status, outcome.reason = _ended_status(session), session.reason
     finally:
         session.close()
         outcome.log = session.log
         outcome.seconds = time.monotonic() - t0
     return outcome
+
+
+def _ended_status(session) -> str:
+    if session.state == "timed out":
+        return "timed out"
+    return "stopped" if session.stopped else "crashed"
 
 
 def _materialise(session, name, entry):

@@ -297,6 +297,7 @@ class Session:
         # notebook, answering the tests' calls), not while the grader computes its own references
         self.waited = 0.0
         self.state = "running"  # running | timed out | ended
+        self.stopped = False  # ended by a signal (a limit, or killed)
         self.reason = ""
         self.tmp = Path(tempfile.mkdtemp(prefix="safegrade-", dir=tmp_parent))
         os.chmod(self.tmp, 0o755)
@@ -400,6 +401,7 @@ class Session:
                 except subprocess.TimeoutExpired:
                     rc = None
             self.reason = _describe_exit(rc, exc)
+            self.stopped = self.reason.startswith("the notebook's process was stopped")
         self.kill()
         raise SandboxGone(self.reason) from None
 

@@ -334,6 +334,14 @@ def test_fallback_sandboxes_grade_and_say_so(gen, tmp_path, kind):
 # ----------------------------------------------------------------------------
 # fast unit checks
 # ----------------------------------------------------------------------------
+def test_wire_carries_package_dataclasses():
+    import aisac_teach as at
+
+    p = at.SystemParams.paper()
+    back = wire.decode(wire.encode({"p": p}))["p"]
+    assert type(back) is type(p) and back == p
+
+
 def test_wire_round_trip_keeps_types():
     v = {0: np.arange(6.0).reshape(2, 3), "c": 1 + 2j, "t": (1, np.float64(2.5), None, ...),
          "s": {1, 2}, "l": [True, "x", float("nan"), np.array(["a", "bc"]), np.zeros((0, 3), complex)],
@@ -358,6 +366,7 @@ def test_wire_decoder_refuses_hostile_payloads():
     for mutate in (lambda d: d["arrays"][0].update(dtype="|O"),  # object array: would need pickle
                    lambda d: d["arrays"][0].update(shape=[10**6]),  # claims more bytes than sent
                    lambda d: d.update(v={"$dc": "os:system", "f": []}),  # not an allowed class
+                   lambda d: d.update(v={"$dc": "aisac_teach.__main__:X", "f": []}),  # never imported on demand
                    lambda d: d.update(v={"$x": 1})):
         d = json.loads(json.dumps(doc))
         mutate(d)

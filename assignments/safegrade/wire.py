@@ -18,12 +18,12 @@ payload is a 4-byte big-endian JSON length, the JSON, then the blob.
 from __future__ import annotations
 
 import dataclasses
-import importlib
 import json
 import math
 import os
 import select
 import struct
+import sys
 import time
 
 import numpy as np
@@ -205,7 +205,8 @@ def _dataclass(path, fields, arrays, make_fn, depth):
     mod, _, qual = str(path).partition(":")
     if mod.split(".")[0] not in DATACLASS_MODULES or not qual.isidentifier():
         raise WireError(f"{path!r} is not an allowed data class")
-    cls = getattr(importlib.import_module(mod), qual, None)
+    module = sys.modules.get(mod)  # never import a module a hostile sender names: only those already loaded
+    cls = getattr(module, qual, None) if module is not None else None
     if not (isinstance(cls, type) and dataclasses.is_dataclass(cls)):
         raise WireError(f"{path!r} is not a data class")
     values = {str(k): _dec(x, arrays, make_fn, depth + 1) for k, x in fields}

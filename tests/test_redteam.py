@@ -325,7 +325,8 @@ def test_fallback_sandboxes_grade_and_say_so(gen, tmp_path, kind):
     _with_cells(gen.solution, subs / f"{NAME}.ipynb", [], "s9")
     r, _ = _grade_cli(subs, tmp_path / "out", 60, "--sandbox", kind)
     assert r.returncode == 0, r.stderr[-2000:]
-    assert "WARNING" in r.stderr and "file-system isolation" in r.stderr or "resource limits only" in r.stderr
+    assert "WARNING" in r.stderr and ("NO file-system isolation" if kind == "unshare" else "resource limits only") in r.stderr
+    assert ("AS ROOT" in r.stderr) == sg_sandbox.fallback_runs_as_root(kind)
     row = _book(tmp_path / "out")[f"{NAME}.ipynb"]
     assert (row["status"], float(row["score"])) == ("graded", 14.0), row
     assert _leftovers() == []

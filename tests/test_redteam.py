@@ -43,6 +43,7 @@ from safegrade import wire  # noqa: E402
 
 NAME = "a3_trajectories"
 MARKER = "redteam-" + secrets.token_hex(6)
+os.environ["SAFEGRADE_TAG"] = MARKER  # labels this module's sandboxes (another grading run may be going on)
 BWRAP_REASON = sg_sandbox.probe("bwrap")
 needs_bwrap = pytest.mark.skipif(BWRAP_REASON is not None, reason=f"bubblewrap unusable: {BWRAP_REASON}")
 
@@ -213,7 +214,7 @@ def _book(out: Path) -> dict:
 
 
 def _leftovers() -> list[str]:
-    """Processes that belong to a sandbox: the marker in their command line or a sandbox token in their env."""
+    """Processes of this module's sandboxes: the marker in their command line or their environment."""
     found = []
     for pid in os.listdir("/proc"):
         if not pid.isdigit() or int(pid) == os.getpid():
@@ -221,10 +222,9 @@ def _leftovers() -> list[str]:
         try:
             cmd = Path(f"/proc/{pid}/cmdline").read_bytes()
             env = Path(f"/proc/{pid}/environ").read_bytes()
-            uid = int(Path(f"/proc/{pid}/status").read_text().split("Uid:")[1].split()[0])
-        except (OSError, IndexError, ValueError):
+        except OSError:
             continue
-        if MARKER.encode() in cmd or b"SAFEGRADE_TOKEN=" in env or 2_000_000_000 <= uid < 2_100_000_000:
+        if MARKER.encode() in cmd or f"SAFEGRADE_TAG={MARKER}".encode() in env:
             found.append(f"{pid}: {cmd[:120]!r}")
     return found
 

@@ -29,6 +29,7 @@ import os
 import random
 import resource
 import secrets
+import select
 import shutil
 import signal
 import subprocess
@@ -156,6 +157,8 @@ def _sandbox_env(token: str, home: str) -> dict:
         "LANG": "C.UTF-8", "MPLBACKEND": "Agg", "MPLCONFIGDIR": "/tmp/.mpl", "IPYTHONDIR": "/tmp/.ipython",
         "XDG_CACHE_HOME": "/tmp/.cache", "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1",
         "MKL_NUM_THREADS": "1", "PYTHONDONTWRITEBYTECODE": "1", "PYTHONUNBUFFERED": "1", "SAFEGRADE_TOKEN": token,
+        # a label of the grading run (e.g. a CI job's), to find its processes: none may outlive the run
+        "SAFEGRADE_TAG": os.environ.get("SAFEGRADE_TAG", ""),
     }
 
 
@@ -315,6 +318,9 @@ class Session:
             else:
                 self.uid = _fresh_uid()
         uid_args = ["--uid", str(self.uid)] if self.uid is not None else []
+        # RLIMIT_NPROC counts per user id: exact for a fresh uid; for the grading user, what it runs now plus
+        # the allowance (counted here, not in the forked child, where walking /proc is not safe with threads)
+        self._nproc = limits.max_procs if self.uid is not None else _count_procs_of(os.getuid()) + limits.max_procs
         if kind == "bwrap":
             pkg = _package_dir()
             binds = [(p, p) for p in _python_paths()]
@@ -357,18 +363,12 @@ class Session:
         resource.setrlimit(resource.RLIMIT_FSIZE, (fsz, fsz))
         resource.setrlimit(resource.RLIMIT_CORE, (0, 0))
         resource.setrlimit(resource.RLIMIT_NOFILE, (1024, 1024))
-        if self.uid is not None:  # counted for the fresh uid only: exact
-            nproc = lim.max_procs
-        else:  # counted for the grading user: what it runs now plus the allowance
-            nproc = _count_procs_of(os.getuid()) + lim.max_procs
-        resource.setrlimit(resource.RLIMIT_NPROC, (nproc, nproc))
+        resource.setrlimit(resource.RLIMIT_NPROC, (self._nproc, self._nproc))
 
     def _drain_log(self):
         fd = self.proc.stderr.fileno()
         while not self._stop.is_set():
             try:
-                import select
-
                 r, _, _ = select.select([fd], [], [], 0.2)
                 if not r:
                     continue

@@ -211,7 +211,7 @@ def grade_one(master, submission: Path, out_dir: Path | None = None, timeout: fl
         nb = json.loads(raw)
         if not isinstance(nb, dict) or not isinstance(nb.get("cells"), list):
             raise ValueError("not a notebook (no list of cells)")
-    except (OSError, ValueError) as exc:
+    except (OSError, ValueError, RecursionError, MemoryError) as exc:  # a JSON bomb is not a notebook either
         g = Grade(key, None, 0.0, m.max_score, {q.name: (0.0, q.points) for q in m.questions if not q.manual},
                   note=f"not graded: {exc}", status="rejected", sha256=hashlib.sha256(raw).hexdigest())
         _write_feedback(g, None, out_dir)
@@ -267,9 +267,9 @@ _SAFE_ID = re.compile(r"[A-Za-z0-9_.@+-]{1,64}")
 def _master(master) -> Master:
     if isinstance(master, Master):
         return master
-    if isinstance(master, str) and master in ASSIGNMENTS:
-        return parse_master(master_path(master), master)
-    return parse_master(Path(master))
+    if isinstance(master, str) and (master in ASSIGNMENTS or not Path(master).is_file()):
+        return parse_master(master_path(master), master)  # (a ValueError naming the choices if unknown)
+    return parse_master(Path(master))  # any master notebook in otter's format
 
 
 def _write_feedback(g: Grade, res, out_dir: Path | None) -> None:
@@ -397,6 +397,9 @@ def grade(name: str, submissions: list[Path], out_dir: Path, generated: Generate
     accepted for backward compatibility and not needed: the tests come from the master.
     """
     m = _master(name)
+    collected = _collect(submissions)  # bad paths are reported before anything starts
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
     kind, warning = choose(sandbox)
     if warning:
         print(warning, file=sys.stderr, flush=True)
@@ -405,8 +408,6 @@ def grade(name: str, submissions: list[Path], out_dir: Path, generated: Generate
               f"({sys.base_prefix}) or the package is not readable by another user id, so the grader cannot drop "
               "to a fresh one. Install bubblewrap.", file=sys.stderr, flush=True)
     print(f"sandbox: {kind}", flush=True)
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     book = out_dir / "gradebook.csv"
     qnames = [q.name for q in m.questions if not q.manual]
     rows = _read_gradebook(book)
@@ -418,7 +419,7 @@ def grade(name: str, submissions: list[Path], out_dir: Path, generated: Generate
     shutil.rmtree(work, ignore_errors=True)
     work.mkdir()
     os.chmod(work, 0o755)
-    for key, path, root in _collect(submissions):
+    for key, path, root in collected:
         why = _escapes(path, root)
         try:
             sha = hashlib.sha256(Path(path).read_bytes()).hexdigest() if why is None else ""
@@ -478,7 +479,7 @@ def main(argv=None) -> int:
     v.add_argument("roster", type=Path)
     v.add_argument("--out", type=Path, default=HERE / "dist")
     r = sub.add_parser("grade", help="grade a folder (or list) of submitted notebooks, each in a sandbox")
-    r.add_argument("name")
+    r.add_argument("name", help="an assignment name, or the path of any master notebook in otter's format")
     r.add_argument("submissions", nargs="+", type=Path)
     r.add_argument("--out", type=Path, default=None, help="default: assignments/dist/<name>/graded")
     r.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT_S,
@@ -501,9 +502,14 @@ def main(argv=None) -> int:
         for path in variants(a.name, roster, a.out):
             print(path)
     elif a.cmd == "grade":
-        out = a.out or HERE / "dist" / a.name / "graded"
+        out = a.out or HERE / "dist" / Path(a.name).stem / "graded"
         try:
             limits = Limits(wall_s=a.timeout, memory_mb=a.memory_mb, max_procs=a.max_procs)
+        except ValueError as exc:  # name the option, not the field
+            msg = str(exc).replace("Limits.wall_s", "--timeout").replace("Limits.memory_mb", "--memory-mb")
+            print(f"grade: {msg.replace('Limits.max_procs', '--max-procs')}", file=sys.stderr)
+            return 2
+        try:
             grade(a.name, a.submissions, out, None, a.timeout, a.sandbox, limits, a.regrade)
         except (ValueError, SandboxUnavailable) as exc:
             print(f"grade: {exc}", file=sys.stderr)

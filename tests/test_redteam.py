@@ -527,3 +527,45 @@ def test_a_process_ended_by_a_signal_is_reported_stopped(gen, tmp_path):
     row = _book(tmp_path / "out")[f"{NAME}.ipynb"]
     assert row["status"] == "stopped" and "SIGKILL" in row["note"] and float(row["score"]) == 0.0, row
     assert "stopped by SIGKILL" in (tmp_path / "out" / "summary.txt").read_text()
+
+
+def test_answers_that_make_a_test_slow_in_the_grader_cannot_stall_it(tmp_path):
+    cfg = '""" # BEGIN TEST CONFIG\npoints: 1\n""" # END TEST CONFIG\n'
+    master = _nb([
+        ("raw", "# BEGIN QUESTION\nname: q1\n"), ("raw", "# BEGIN SOLUTION"), ("code", "n = 3\n"), ("raw", "# END SOLUTION"),
+        ("raw", "# BEGIN TESTS"), ("code", cfg + "assert sum(1 for _ in range(int(n))) == 3\n"),
+        ("code", cfg + "assert n > 0\n"), ("raw", "# END TESTS"), ("raw", "# END QUESTION")])
+    (tmp_path / "m.ipynb").write_text(json.dumps(master))
+    (tmp_path / "s.ipynb").write_text(json.dumps(_nb([("code", "n = 10**15\n")])))
+    t0 = time.monotonic()
+    g = course.grade_one(tmp_path / "m.ipynb", tmp_path / "s.ipynb", tmp_path / "out", 4)
+    assert time.monotonic() - t0 < 4 + 20
+    assert g.status == "timed out" and g.questions == {"q1": (1.0, 2.0)}, course.format_feedback(g)
+    assert "the test ran for more than 4 s" in course.format_feedback(g)
+
+
+@pytest.mark.parametrize("args, says", [
+    (["--timeout", "-5"], "--timeout must be in [1, 86400]"),
+    (["--timeout", "nan"], "--timeout must be in [1, 86400]"),
+    (["--memory-mb", "10"], "--memory-mb must be in [256"),
+    (["--out", "FILE"], "File exists"),
+    (["--sandbox", "rlimit", "--out", "OUT", "MISSING"], "does not exist"),
+])
+def test_grade_command_errors_are_one_line(tmp_path, args, says):
+    (tmp_path / "FILE").write_text("x")
+    subs = tmp_path / "subs"
+    subs.mkdir()
+    args = [str(tmp_path / a) if a in ("FILE", "OUT", "MISSING") else a for a in args]
+    if str(tmp_path / "MISSING") in args:
+        args.remove(str(tmp_path / "MISSING"))
+        subs = tmp_path / "MISSING"
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    r = subprocess.run([sys.executable, str(ROOT / "assignments" / "course.py"), "grade", NAME, str(subs), *args],
+                       capture_output=True, text=True, env=env, timeout=120)
+    assert r.returncode == 2 and says in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+
+
+def test_unknown_assignment_is_one_line(tmp_path):
+    r = subprocess.run([sys.executable, str(ROOT / "assignments" / "course.py"), "grade", "a9", str(tmp_path)],
+                       capture_output=True, text=True, env=dict(os.environ, PYTHONPATH=str(ROOT)), timeout=120)
+    assert r.returncode == 2 and "unknown assignment 'a9'" in r.stderr and len(r.stderr.strip().splitlines()) == 1

@@ -22,6 +22,8 @@ import builtins
 import contextlib
 import copy
 import io
+import signal
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -113,7 +115,35 @@ def _run_context(m: master_mod.Master, cells, student_id, fetch) -> dict:
     return ns
 
 
-def _run_case(case: master_mod.Case, ns: dict) -> tuple[bool, str]:
+class _CaseTimeout(BaseException):
+    """A test case ran too long in the grader (a BaseException: a test's ``except Exception`` cannot eat it)."""
+
+
+def _alarm(signum, frame):
+    raise _CaseTimeout()
+
+
+def _run_case(case: master_mod.Case, ns: dict, limit_s: float | None = None) -> tuple[bool, str]:
+    """(passed, message) of one test case; a case running longer than ``limit_s`` in the grader fails."""
+    timed = limit_s is not None and threading.current_thread() is threading.main_thread()
+    if timed:  # answers crafted to make the grader's own code slow must not stall the run
+        old = signal.signal(signal.SIGALRM, _alarm)
+        signal.setitimer(signal.ITIMER_REAL, limit_s)
+    try:
+        return _run_case_body(case, ns)
+    except _CaseTimeout:
+        raise CaseTooLong(f"the test ran for more than {limit_s:g} s on these answers") from None
+    finally:
+        if timed:
+            signal.setitimer(signal.ITIMER_REAL, 0)
+            signal.signal(signal.SIGALRM, old)
+
+
+class CaseTooLong(Exception):
+    """Raised by :func:`_run_case` when a case hit its time limit."""
+
+
+def _run_case_body(case: master_mod.Case, ns: dict) -> tuple[bool, str]:
     code = master_mod._python(case.code)
     out = io.StringIO()
     try:
@@ -126,7 +156,7 @@ def _run_case(case: master_mod.Case, ns: dict) -> tuple[bool, str]:
                 if val is not None:
                     print(repr(val))
     except AssertionError as exc:
-        return False, f"AssertionError: {exc}" if str(exc) else "AssertionError"
+        return False, f"AssertionError: {str(exc)[:1000]}" if str(exc) else "AssertionError"
     except sb.SandboxGone as exc:
         return False, f"not graded: {exc}"
     except StudentError as exc:
@@ -212,7 +242,11 @@ def grade_submission(m: master_mod.Master, notebook: Path, student_id: str | Non
                     for n in case.needs:
                         if m.owner.get(n) == "student" and values.get(n) is not None:
                             ns[n] = _materialise(session, n, values[n])
-                    ok, msg = _run_case(case, ns)
+                    try:
+                        ok, msg = _run_case(case, ns, limits.wall_s)
+                    except CaseTooLong as exc:  # it may have stopped halfway through a message: end the sandbox
+                        ok, msg = False, str(exc)
+                        session.abandon(f"a test ran for more than {limits.wall_s:g} s")
                     if not ok and case.failure_message:
                         msg = f"{case.failure_message} ({msg})"
                 outcome.cases.append(CaseResult(q.name, case.index, case.points if ok else 0.0, case.points,

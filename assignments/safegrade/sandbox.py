@@ -70,12 +70,13 @@ class Limits:
     log_bytes: int = 1 << 20  # kept of the notebook's output
 
     def __post_init__(self):
-        for name, lo in (("wall_s", 1.0), ("memory_mb", 256), ("max_procs", 4), ("file_mb", 1), ("tmpfs_mb", 16)):
+        for name, lo, hi in (("wall_s", 1.0, 86400.0), ("memory_mb", 256, 1 << 20), ("max_procs", 4, 100_000),
+                             ("file_mb", 1, 1 << 20), ("tmpfs_mb", 16, 1 << 20), ("log_bytes", 0, 1 << 30)):
             v = getattr(self, name)
-            if not v >= lo:
-                raise ValueError(f"Limits.{name} must be >= {lo}, got {v!r}")
-        if self.cpu_s is not None and not self.cpu_s >= 1.0:
-            raise ValueError(f"Limits.cpu_s must be >= 1 (or None for wall_s), got {self.cpu_s!r}")
+            if not lo <= v <= hi:  # (NaN fails too)
+                raise ValueError(f"Limits.{name} must be in [{lo:g}, {hi:g}], got {v!r}")
+        if self.cpu_s is not None and not 1.0 <= self.cpu_s <= 86400.0:
+            raise ValueError(f"Limits.cpu_s must be in [1, 86400] (or None for wall_s), got {self.cpu_s!r}")
 
 
 WARNINGS = {
@@ -436,6 +437,12 @@ class Session:
         return self.receive()
 
     make_fn = None  # set by the grader: how a student function named in a reply is represented
+
+    def abandon(self, reason: str):
+        """End the sandbox because of the grader's side (e.g. a test ran too long): later calls fail with ``reason``."""
+        if self.state == "running":
+            self.state, self.reason = "timed out", reason
+        self.kill()
 
     # -- ending --
     def kill(self):

@@ -466,6 +466,12 @@ def test_any_master_in_otter_format(tmp_path):
     assert [c.points for q in m.questions for c in q.cases] == [2.0, 2.0, 1.0, 1.0]
     good = _nb([("code", ctx), ("code", sol.replace("# BEGIN SOLUTION", "").replace("# END SOLUTION", "")),
                 ("code", "doubled = 2 * answer\n"), ("code", "items = [1, 2]\n")])
+    alias = json.loads(json.dumps(good))  # the answer a lambda bound to the name, or an alias of another def
+    alias["cells"].append({"cell_type": "code", "metadata": {}, "outputs": [], "execution_count": None,
+                           "source": ["_mine = total\n", "total = lambda d, scale=1.0: _mine(d, scale)\n"]})
+    (tmp_path / "alias.ipynb").write_text(json.dumps(alias))
+    a = course.grade_one(mpath, tmp_path / "alias.ipynb", None, 60)
+    assert a.questions["q1"] == (4.0, 4.0), course.format_feedback(a)
     wrong = json.loads(json.dumps(good))
     wrong["cells"][1]["source"] = [line.replace("return scale * ", "return ") for line in wrong["cells"][1]["source"]]
     wrong["cells"][0]["source"] = ['import numpy as np\nSTUDENT_ID = "x"\nK = 4\nbase = {"a": np.arange(K)}\n']

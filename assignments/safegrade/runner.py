@@ -121,7 +121,7 @@ def main(argv: list[str]) -> int:
                     out[name] = {"missing": True}
                     continue
                 v = ns[name]
-                if callable(v) and not isinstance(v, type) and fn_name_of(v) == name:
+                if callable(v):  # a def, a lambda, an alias, a class: the grader calls it by this name
                     out[name] = {"fn": True}
                     continue
                 try:

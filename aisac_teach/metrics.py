@@ -146,6 +146,14 @@ def evaluate(scenario: Scenario, q, beams: Beams, psi: int) -> Metrics:
     Returns
     -------
     Metrics
+
+    Raises
+    ------
+    ValueError
+        ``q`` not a finite point inside the area, beams of the wrong shape, or metrics that
+        come out NaN or infinite (never returned silently).
+    TypeError
+        ``beams`` is not a :class:`Beams`.
     """
     return evaluate_channels(scenario.params, channels(scenario, q), beams, psi)
 

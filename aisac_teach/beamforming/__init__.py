@@ -114,7 +114,8 @@ def optimize_beamforming(
     Raises
     ------
     ValueError
-        Unknown method or invalid psi.
+        Unknown method, invalid psi, or ``q`` not a finite point inside the area
+        (:func:`aisac_teach.channels.channels`).
     InfeasibleError
         The slot is infeasible and ``allow_infeasible`` is False.
     """

@@ -222,7 +222,8 @@ def plan_trajectory(scenario: Scenario, psi, scheme: str, rates=None) -> Traject
     Raises
     ------
     ValueError
-        For a bad ``scheme``, ``psi`` or ``rates`` (or a NaN / +inf rate), or a path
+        For a bad ``scheme``, ``psi`` or ``rates`` (a NaN or +inf rate, or one beyond
+        ``RATE_ABS_MAX`` = 1e300 in magnitude, whose sums could overflow), or a path
         from a scheme that breaks (Pf), (Pg) or crosses an infeasible cell.
     InfeasibleError
         If the schedule admits no feasible trajectory; the message names the

@@ -36,7 +36,7 @@ from ..errors import InfeasibleError
 from ..geometry import Scenario
 from ..params import _check_psi
 
-__all__ = ["BeamformingRates", "MapRates", "beamforming_rate", "check_rate_value", "rates_from_maps"]
+__all__ = ["RATE_ABS_MAX", "BeamformingRates", "MapRates", "beamforming_rate", "check_rate_value", "rates_from_maps"]
 
 
 def beamforming_rate(scenario: Scenario, q, psi: int, method: str = "fast") -> float:

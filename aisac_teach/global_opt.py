@@ -1,0 +1,505 @@
+"""``method="global"``: the certified per-slot optimum for psi = 0, and a certified bound for psi = 1.
+
+With psi = 0 no echo overlaps the uplink, so the UL terms of problem P1 (eq. (11))
+depend on the UL combiners alone: the MVDR combiners maximise every UL SINR at
+once (:func:`aisac_teach.receivers.ul_combiners`), the UL rates are fixed by the
+geometry and (P1c) either holds for them or for no V at all.  What remains is the
+DL weighted sum rate under the DL floors (P1b) and the sum-power budget (P1d):
+
+    max_W  a_DL sum_k log(1 + SINR_k^DL(W))   s.t.  SINR_k^DL >= gamma_min,  sum_k tr(W_k) <= P_max.
+
+Its feasible set in the space of per-UE rates ``r_k = log(1 + SINR_k)`` is *normal*
+(any point below a feasible point is feasible: lower the SINR targets and the
+minimum power does not grow) and the objective ``a_DL sum_k r_k`` is increasing,
+so it is a monotonic optimisation problem (Tuy 2000).  This module solves it by
+branch-reduce-and-bound (BRB) over boxes of rate tuples (Tuy, Al-Khayyal and
+Thach 2005; Bjornson, Zheng, Bengtsson and Ottersten 2012; Bjornson and Jorswieck
+2013, Sec. 2.3), each box's corners decided by an *exact* feasibility test:
+
+* for fixed SINR targets gamma, the least DL sum power equals that of the dual
+  uplink with MMSE receivers (Schubert and Boche 2004).  Its power vector is the
+  least fixed point of the standard interference function
+  ``T_k(lam) = gamma_k / (h_k^H (I + sum_{i != k} lam_i h_i h_i^H)^{-1} h_k)``
+  (Yates 1995; Rashid-Farrokhi, Liu and Tassiulas 1998), in units where the noise
+  is 1 and P_max is 1 (:class:`aisac_teach.slot.SlotProblem`);
+* *infeasible* is certified by any ``lam >= 0`` with ``lam <= T(lam)`` and
+  ``sum lam > 1``: then ``lam`` is feasible for the Lagrange dual of the (tight)
+  SDP relaxation of the min-power problem, so ``P_min(gamma) >= sum lam > P_max``;
+* *feasible* is certified by beams: MMSE directions and the DL powers from the
+  K x K linear system (:func:`aisac_teach.dual.dl_powers`) that meet every target
+  with total power <= P_max.
+
+The optimum's upper bound is the largest objective over the boxes still open,
+so ``upper_bound - throughput`` is a certificate, not an estimate.
+
+References
+----------
+H. Tuy, "Monotonic optimization: problems and solution approaches", SIAM J. Optim. 11 (2000).
+H. Tuy, F. Al-Khayyal, P. Thach, "Monotonic optimization: branch and cut methods", in
+  Essays and Surveys in Global Optimization, Springer, 2005.
+E. Bjornson, G. Zheng, M. Bengtsson, B. Ottersten, "Robust monotonic optimization framework
+  for multicell MISO systems", IEEE Trans. Signal Process. 60(5), 2012.
+M. Schubert, H. Boche, "Solution of the multiuser downlink beamforming problem with
+  individual SINR constraints", IEEE Trans. Veh. Technol. 53(1), 2004.
+R. D. Yates, "A framework for uplink power control in cellular radio systems", IEEE JSAC 13(7), 1995.
+"""
+
+from __future__ import annotations
+
+import heapq
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .receivers import sensing_combiners, ul_combiners
+from .slot import SlotProblem, VectorBeams
+
+__all__ = [
+    "MinPower",
+    "dl_min_power",
+    "dl_qos_feasible",
+    "GlobalResult",
+    "solve_global",
+    "psi1_upper_bound",
+    "MAX_K",
+]
+
+#: Largest K accepted by ``method="global"`` (BRB's box count grows exponentially in K).
+MAX_K = 6
+
+# Relative slack of the certificates: floating-point noise of a 12 x 12 solve is ~1e-13.
+_CERT_RTOL = 1e-9
+
+
+# ----------------------------------------------------------------------------
+# exact feasibility of SINR targets under the sum-power budget
+
+
+@dataclass
+class MinPower:
+    """Certified bracket of the least DL sum power that meets SINR targets (units of P_max).
+
+    ``lower <= P_min(gamma) <= upper`` for every row; ``w`` (B, K, Q) holds beams that
+    meet the targets with power ``upper`` (NaN rows where none was found).
+    ``feasible``: certified ``P_min <= 1``; ``infeasible``: certified ``P_min > 1``.
+    """
+
+    lower: np.ndarray
+    upper: np.ndarray
+    w: np.ndarray
+    lam_lower: np.ndarray
+    iterations: int
+
+    @property
+    def feasible(self) -> np.ndarray:
+        return self.upper <= 1.0
+
+    @property
+    def infeasible(self) -> np.ndarray:
+        return self.lower > 1.0
+
+    @property
+    def undecided(self) -> np.ndarray:
+        return ~(self.feasible | self.infeasible)
+
+
+def _interference_function(hd, lam, gamma):
+    """``T(lam)`` (Yates) and the MMSE receive directions of the dual uplink, batched over rows.
+
+    ``h_k^H C_{-k}^{-1} h_k = q_k / (1 - lam_k q_k)`` with ``q_k = h_k^H A^{-1} h_k``,
+    ``A = I + sum_i lam_i h_i h_i^H`` (matrix inversion lemma), so one solve per row serves all k.
+    """
+    Q = hd.shape[1]
+    A = np.eye(Q) + np.einsum("bk,ka,kc->bac", lam, hd, hd.conj())
+    X = np.linalg.solve(A, np.broadcast_to(hd.T, (lam.shape[0],) + hd.T.shape))  # (B, Q, K)
+    q = np.einsum("ka,bak->bk", hd.conj(), X).real
+    snr_unit = q / np.clip(1.0 - lam * q, 1e-300, None)  # h^H C_{-k}^{-1} h >= 0
+    return gamma / snr_unit, np.swapaxes(X, 1, 2)
+
+
+def _dl_powers_batched(hd, U, gamma):
+    """DL powers for unit beams U (B, K, Q) meeting ``gamma`` exactly: ``(D - diag(gamma) Psi) p = gamma``."""
+    G = np.abs(np.einsum("ka,bia->bki", hd.conj(), U)) ** 2  # G[b, k, i] = |hd_k^H u_i|^2
+    D = np.einsum("bkk->bk", G)
+    M = -gamma[:, :, None] * G
+    idx = np.arange(G.shape[1])
+    M[:, idx, idx] = D
+    with np.errstate(all="ignore"):
+        try:
+            p = np.linalg.solve(M, gamma[:, :, None])[..., 0]
+        except np.linalg.LinAlgError:
+            p = np.stack([_safe_solve(Mi, gi) for Mi, gi in zip(M, gamma)])
+    return p, G
+
+
+def _safe_solve(M, g):
+    try:
+        return np.linalg.solve(M, g)
+    except np.linalg.LinAlgError:
+        return np.full_like(g, np.nan)
+
+
+def _sinr_dl(G, p):
+    sig = np.einsum("bkk->bk", G) * p
+    return sig / (np.einsum("bki,bi->bk", G, p) - sig + 1.0)
+
+
+def dl_min_power(prob: SlotProblem, gamma, max_iter: int = 400, stop_at_budget: bool = True) -> MinPower:
+    """Certified bracket of the least DL sum power meeting SINR targets ``gamma`` (B, K) or (K,).
+
+    Two sequences run together (Schubert and Boche 2004, Sec. IV; Yates 1995):
+
+    * lower: ``lam <- T(lam)`` from ``lam = 0`` increases monotonically to the least
+      fixed point; every iterate satisfies ``lam <= T(lam)`` (a dual-feasible point of
+      the min-power SDP), so ``sum lam`` is a certified lower bound (+inf if the
+      targets are unreachable at any power);
+    * upper: MMSE receivers of the current powers, then the powers that meet the
+      targets exactly for them (a linear system; valid when its solution is
+      positive); the DL beams with those directions and the DL powers of
+      :func:`aisac_teach.dual.dl_powers` meet every target: a feasible certificate.
+
+    Once the upper sequence has converged, ``alpha lam_up`` for alpha slightly
+    below 1 is tried as a lower certificate (checked: ``alpha lam <= T(alpha lam)``),
+    which closes the bracket without waiting for the slow fixed-point iteration.
+    With ``stop_at_budget`` a row stops as soon as it is decided against the budget
+    ``P_max`` (upper <= 1 or lower > 1).
+
+    Returns
+    -------
+    MinPower
+    """
+    hd = prob.hd
+    gamma = np.atleast_2d(np.asarray(gamma, float))
+    if gamma.shape[1] != prob.K or np.any(~np.isfinite(gamma)) or np.any(gamma < 0):
+        raise ValueError(f"gamma must be finite, >= 0, with K = {prob.K} columns; got shape {gamma.shape}")
+    B, K, Q = gamma.shape[0], prob.K, prob.Q
+    lower = np.zeros(B)
+    upper = np.full(B, np.inf)
+    w_best = np.full((B, K, Q), np.nan, complex)
+    lam_lower = np.zeros((B, K))
+    lam_lo = np.zeros((B, K))
+    lam_up = np.full((B, K), np.nan)
+    active = np.arange(B)
+    it = 0
+    for it in range(1, max_iter + 1):
+        if active.size == 0:
+            break
+        g = gamma[active]
+        # one batched solve for the lower iterates and one for the upper ones
+        lu = lam_up[active]
+        has_up = np.all(np.isfinite(lu), axis=1)
+        stack = np.concatenate([lam_lo[active], np.where(has_up[:, None], lu, 0.0)])
+        Tl, X = _interference_function(hd, stack, np.concatenate([g, g]))
+        n = active.size
+        T_lo, X_lo = Tl[:n], X[:n]
+        T_up, X_up = Tl[n:], X[n:]
+        # lower certificate: lam_lo <= T(lam_lo) holds by monotonicity; its sum bounds P_min
+        lam_lower[active] = lam_lo[active]
+        lower[active] = np.maximum(lower[active], lam_lo[active].sum(axis=1))
+        lam_lo[active] = T_lo
+        # try alpha * lam_up as a sharper lower certificate
+        if np.any(has_up):
+            for alpha in (1 - 1e-10, 1 - 1e-7, 1 - 1e-4):
+                rows = active[has_up]
+                cand = alpha * lam_up[rows]
+                Tc, _ = _interference_function(hd, cand, gamma[rows])
+                ok = np.all(cand <= Tc * (1 - _CERT_RTOL), axis=1) & (cand.sum(axis=1) > lower[rows])
+                lower[rows[ok]] = cand[ok].sum(axis=1)
+                lam_lower[rows[ok]] = cand[ok]
+                if np.all(ok):
+                    break
+        # upper certificates from both sets of receivers
+        for X_, valid in ((X_lo, np.ones(n, bool)), (X_up, has_up)):
+            U = X_ / np.linalg.norm(X_, axis=2, keepdims=True)
+            p, G = _dl_powers_batched(hd, U, g)
+            ok = valid & np.all(np.isfinite(p), axis=1) & np.all(p > 0, axis=1)
+            if np.any(ok):
+                sinr = _sinr_dl(G[ok], p[ok])
+                ok_idx = np.flatnonzero(ok)
+                good = np.all(sinr >= g[ok] * (1 - _CERT_RTOL), axis=1)
+                ok_idx = ok_idx[good]
+                tot = p[ok_idx].sum(axis=1)
+                rows = active[ok_idx]
+                better = tot < upper[rows]
+                rows, ok_idx, tot = rows[better], ok_idx[better], tot[better]
+                upper[rows] = tot
+                w_best[rows] = np.sqrt(p[ok_idx])[:, :, None] * U[ok_idx]
+                # dual-uplink powers with these receivers: the Schubert-Boche descent
+                Gu = np.swapaxes(G[ok_idx], 1, 2)  # UL gains |u_k^H hd_i|^2
+                lam_up[rows] = _ul_powers(Gu, g[ok_idx])
+        # unreachable targets: the lower iterate blows up
+        lower[active[~np.all(np.isfinite(lam_lo[active]), axis=1)]] = np.inf
+        a = active
+        done = np.isfinite(upper[a]) & (upper[a] - lower[a] <= 1e-9 * upper[a])
+        done |= ~np.isfinite(lower[a])
+        if stop_at_budget:
+            done |= (upper[a] <= 1.0) | (lower[a] > 1.0)
+        active = a[~done]
+    return MinPower(lower=lower, upper=upper, w=w_best, lam_lower=lam_lower, iterations=it)
+
+
+def _ul_powers(Gu, gamma):
+    """Dual-uplink powers meeting ``gamma`` with fixed receivers: ``(D - diag(gamma) Psi^T) lam = gamma``."""
+    D = np.einsum("bkk->bk", Gu)
+    M = -gamma[:, :, None] * Gu
+    idx = np.arange(Gu.shape[1])
+    M[:, idx, idx] = D
+    with np.errstate(all="ignore"):
+        lam = np.stack([_safe_solve(Mi, gi) for Mi, gi in zip(M, gamma)]) if len(M) else np.zeros_like(gamma)
+    bad = ~np.all(np.isfinite(lam) & (lam > 0), axis=1)
+    lam[bad] = np.nan
+    return lam
+
+
+def dl_qos_feasible(prob: SlotProblem):
+    """Exact feasibility of the DL QoS (P1b) under the power budget (P1d) for psi = 0.
+
+    Returns
+    -------
+    (True, w) : w (K, Q) DL beams in units of sqrt(P_max) meeting every DL floor with
+        ``sum ||w_k||^2 <= 1`` (a certificate anyone can check with ``evaluate``);
+    (False, lam) : lam (K,) dual-uplink powers with ``lam <= T(lam)`` (Yates'
+        interference function at the floors) and ``sum lam > 1``, which proves that the
+        least sum power meeting the floors exceeds P_max (``lam = inf`` entries: the floors
+        are unreachable at any power).  See :func:`dl_min_power`.
+
+    When the least power equals P_max to within 1e-9 (undecided in floating point), the
+    beams found are returned as feasible if :func:`aisac_teach.evaluate`'s tolerance
+    accepts them, else ``(False, lam)`` with ``sum lam`` as close to 1 as was proved.
+    """
+    gm = np.full((1, prob.K), prob.gamma_dl)
+    mp = dl_min_power(prob, gm)
+    if mp.feasible[0] or mp.upper[0] <= 1.0 + 1e-7:
+        w = mp.w[0]
+        w = w * min(1.0, 1.0 / np.sqrt(max(mp.upper[0], 1e-300)))  # guard rounding of the sum
+        return True, w
+    return False, mp.lam_lower[0] if np.isfinite(mp.lower[0]) else np.full(prob.K, np.inf)
+
+
+# ----------------------------------------------------------------------------
+# branch-reduce-and-bound over the DL rate region
+
+
+@dataclass
+class GlobalResult:
+    """Outcome of :func:`solve_global` in the scaled units of :class:`SlotProblem` (nats)."""
+
+    x: VectorBeams | None
+    lower_nats: float  # objective of x (DL weighted sum rate + fixed UL part)
+    upper_nats: float  # certified bound on the slot objective
+    boxes: int  # boxes branched
+    tests: int  # SINR-target feasibility tests
+    converged: bool
+    notes: list = field(default_factory=list)
+    ul_feasible: bool = True
+    dl_feasible: bool = True
+
+
+def _ul_part(prob: SlotProblem):
+    """UL objective (nats) and QoS of the MVDR combiners with psi = 0 (independent of W)."""
+    v = ul_combiners(prob.params, prob.ch, np.zeros((prob.Q, prob.Q), complex), 0)
+    vu = np.abs(np.einsum("ka,ia->ki", v.conj(), prob.hu)) ** 2
+    s = np.diag(vu)
+    sinr = s / (vu.sum(axis=1) - s + 1.0)
+    a0, a1, a2 = prob.weights
+    return v, sinr, float(np.sum((a1 + a2) * np.log1p(sinr)))
+
+
+def _assemble(prob: SlotProblem, w, v):
+    u = sensing_combiners(prob.params, prob.ch, prob.params.pmax_w * np.einsum("ka,kb->ab", w, w.conj()),
+                          np.zeros((prob.J, prob.Q, prob.Q)), 1)
+    return VectorBeams(w=w, v=v, r=np.zeros((prob.J, prob.Q), complex), u=u)
+
+
+def _dual_gains(hd, lam):
+    """``s_k(lam_{-k}) = h_k^H (I + sum_{i != k} lam_i h_i h_i^H)^{-1} h_k`` for rows of lam (B, K)."""
+    Q = hd.shape[1]
+    A = np.eye(Q) + np.einsum("bk,ka,kc->bac", lam, hd, hd.conj())
+    X = np.linalg.solve(A, np.broadcast_to(hd.T, (lam.shape[0],) + hd.T.shape))
+    q = np.einsum("ka,bak->bk", hd.conj(), X).real
+    return q / np.clip(1.0 - lam * q, 1e-300, None)
+
+
+def solve_global(prob: SlotProblem, tol: float = 1e-3, max_boxes: int = 3_000_000, time_limit_s: float = 600.0,
+                 batch: int = 1024, seed_w=None) -> GlobalResult:
+    """Certified optimum of one psi = 0 slot by mixed-monotonic branch and bound over the dual-uplink powers.
+
+    By the uplink-downlink duality (Schubert and Boche 2004) the DL SINR tuples
+    reachable with sum power <= P_max are those of the dual uplink with powers lam on
+    the simplex and MMSE receivers, ``gamma_k(lam) = lam_k s_k(lam_{-k})``,
+    ``s_k = h_k^H (I + sum_{i != k} lam_i h_i h_i^H)^{-1} h_k``.  So the DL problem is
+
+        max_lam  a_DL sum_k log(1 + gamma_k(lam))  s.t.  gamma_k(lam) >= gamma_min (P1b),  sum lam <= 1 (P1d),
+
+    and ``gamma_k`` is increasing in ``lam_k`` and decreasing in every other
+    ``lam_i``: a *mixed monotonic* program (Matthiesen, Hellings, Jorswieck and
+    Utschick 2020; Tuy's monotonic optimisation).  Over a box ``[l, u]`` of powers,
+
+        gamma_k(lam) <= min(u_k, 1 - sum_{i != k} l_i) s_k(l_{-k}),
+
+    which bounds the objective from above and proves a box infeasible when a floor
+    fails at that bound, in closed form (one 12 x 12 solve per box).  Branch and bound
+    over boxes in ``log lam`` (``lam_k >= gamma_min / ||hd_k||^2`` is necessary):
+    each round halves the ``batch`` boxes of largest bound along their widest edge,
+    bounds the children, evaluates each child's centre (scaled onto the simplex:
+    more power never lowers an SINR) as a candidate, and drops every box whose bound
+    cannot beat the incumbent or that touches no point of the simplex.  The largest
+    open bound is a certified upper bound on the optimum.
+
+    Stops when ``(upper - lower) / upper <= tol`` on the *slot* objective (DL plus
+    the fixed UL part), or at ``max_boxes`` / ``time_limit_s`` (``converged=False``,
+    with the certified gap reached so far).
+
+    Parameters
+    ----------
+    prob : SlotProblem with psi = 0 and K <= MAX_K.
+    tol : relative gap on the slot throughput, in (0, 1).
+    seed_w : optional (K, Q) DL beams (scaled units); if they meet (P1b) and (P1d) their
+        value starts the incumbent (e.g. the ``"fast"`` method's beams).
+
+    References
+    ----------
+    B. Matthiesen, C. Hellings, E. A. Jorswieck, W. Utschick, "Mixed monotonic programming
+    for fast global optimization", IEEE Trans. Signal Process. 68, 2020.
+    """
+    if prob.psi != 0:
+        raise ValueError(f"solve_global certifies psi = 0 slots only, got psi = {prob.psi}")
+    if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not 0 < tol < 1:
+        raise ValueError(f"tol must be a relative gap in (0, 1), got {tol!r}")
+    if prob.K > MAX_K:
+        raise ValueError(f"method='global' supports K <= {MAX_K} UEs, got K = {prob.K}")
+    t0 = time.perf_counter()
+    K, hd, gm = prob.K, prob.hd, prob.gamma_dl
+    c = float(prob.weights[0])  # a_DL: weight of each DL log (nats)
+    v, sinr_ul, ul_nats = _ul_part(prob)
+    notes: list[str] = []
+    ul_ok = bool(np.all(sinr_ul >= prob.gamma_ul * (1 - 1e-9)))
+    if not ul_ok:
+        notes.append("(P1c) the MVDR combiners maximise every UL SINR and miss the UL floor: infeasible (certified)")
+    ok, cert = dl_qos_feasible(prob)
+    if not ok:
+        notes.append(f"(P1b) the DL floors need more than P_max: certified by dual-uplink powers summing to "
+                     f"{np.sum(cert):.6g} x P_max (Yates' test)")
+        return GlobalResult(None, -np.inf, -np.inf, 0, 1, True, notes, ul_ok, False)
+
+    best = {"val": -np.inf, "lam": None, "w": None}
+
+    def value(lam):
+        g = lam * _dual_gains(hd, lam)
+        feas = np.all(g >= gm * (1 + 1e-9), axis=1)
+        return np.where(feas, c * np.sum(np.log1p(g), axis=1), -np.inf)
+
+    def offer_lam(lam):
+        vals = value(lam)
+        i = int(np.argmax(vals))
+        if vals[i] > best["val"]:
+            best.update(val=float(vals[i]), lam=lam[i].copy(), w=None)
+
+    # incumbents: the seed, else the certified floor point (every UE at its floor)
+    w_floor = cert
+    if seed_w is not None:
+        x_seed = _assemble(prob, np.asarray(seed_w, complex), v)
+        st = prob.state(x_seed)
+        if np.all(st.sinr_dl >= gm * (1 - 1e-9)) and st.power <= 1 + 1e-9:
+            best.update(val=c * float(np.sum(np.log1p(st.sinr_dl))) * (1 - 1e-12), lam=None, w=x_seed.w)
+    if best["w"] is None:
+        best.update(val=c * K * float(np.log1p(gm)), lam=None, w=w_floor)
+
+    hn = np.sum(np.abs(hd) ** 2, axis=1)
+    lo0 = np.log(gm / hn)  # lam_k >= gamma_min / ||hd_k||^2
+    L = lo0[None].copy()
+    U = np.zeros((1, K))
+
+    def bound(Lb, Ub):
+        el, eu = np.exp(Lb), np.exp(Ub)
+        # the optimum uses the whole budget (more power raises every gamma_k), so only points of
+        # the box on the simplex matter: there lam_k = 1 - sum_{i != k} lam_i >= 1 - sum_{i != k} u_i
+        el = np.maximum(el, 1.0 - (eu.sum(axis=1, keepdims=True) - eu))
+        cap = np.minimum(eu, 1.0 - (el.sum(axis=1, keepdims=True) - el))
+        s = _dual_gains(hd, el)
+        g_up = np.where(cap > 0, cap, 0.0) * s
+        infeasible = np.any(g_up < gm * (1 - 1e-9), axis=1) | (el.sum(axis=1) > 1.0) | (eu.sum(axis=1) < 1.0)
+        return np.where(infeasible, -np.inf, c * np.sum(np.log1p(g_up), axis=1))
+
+    ub = bound(L, U)
+    branched = 0
+    converged = False
+    total = lambda dl: dl + ul_nats  # noqa: E731
+    while True:
+        keep = ub > best["val"]
+        L, U, ub = L[keep], U[keep], ub[keep]
+        top = float(ub.max()) if ub.size else best["val"]
+        top = max(top, best["val"])
+        if ub.size == 0 or total(top) - total(best["val"]) <= tol * abs(total(top)):
+            converged = True
+            break
+        if branched >= max_boxes or time.perf_counter() - t0 > time_limit_s:
+            notes.append(f"stopped after {branched} boxes, {time.perf_counter() - t0:.0f} s, before the gap reached tol")
+            break
+        m = min(batch, ub.size)
+        sel = np.argpartition(-ub, m - 1)[:m] if ub.size > m else np.arange(ub.size)
+        rest = np.ones(ub.size, bool)
+        rest[sel] = False
+        Ls, Us = L[sel], U[sel]
+        k = np.argmax(Us - Ls, axis=1)
+        mid = 0.5 * (Ls[np.arange(m), k] + Us[np.arange(m), k])
+        L1, U1 = Ls.copy(), Us.copy()
+        U1[np.arange(m), k] = mid
+        L2, U2 = Ls.copy(), Us.copy()
+        L2[np.arange(m), k] = mid
+        CL, CU = np.concatenate([L1, L2]), np.concatenate([U1, U2])
+        cub = bound(CL, CU)
+        live = np.isfinite(cub)
+        if np.any(live):
+            centre = np.exp(0.5 * (CL[live] + CU[live]))
+            offer_lam(centre / centre.sum(axis=1, keepdims=True))
+        branched += m
+        L = np.concatenate([L[rest], CL[live]])
+        U = np.concatenate([U[rest], CU[live]])
+        ub = np.concatenate([ub[rest], cub[live]])
+    if best["lam"] is not None:
+        lam = best["lam"]
+        g, Ud = _interference_dirs(hd, lam)
+        p = _dl_powers_batched(hd, Ud[None], g[None])[0][0]
+        w = np.sqrt(np.clip(p, 0, None))[:, None] * Ud
+        w = w * min(1.0, 1.0 / np.sqrt(max(float(np.sum(np.abs(w) ** 2)), 1e-300)))
+    else:
+        w = best["w"]
+    x = _assemble(prob, w, v)
+    lower = prob.state(x).objective_nats
+    upper = max(total(top), lower)
+    return GlobalResult(x, lower, upper, branched, branched * 2, converged, notes, ul_ok, True)
+
+
+def _interference_dirs(hd, lam):
+    """Dual-uplink SINRs and unit MMSE directions for one power vector ``lam`` (K,)."""
+    Q = hd.shape[1]
+    A = np.eye(Q) + np.einsum("k,ka,kc->ac", lam, hd, hd.conj())
+    X = np.linalg.solve(A, hd.T)
+    q = np.einsum("ka,ak->k", hd.conj(), X).real
+    lq = np.clip(lam * q, 0, 1 - 1e-16)
+    return lq / (1 - lq), (X / np.linalg.norm(X, axis=0, keepdims=True)).T
+
+
+def psi1_upper_bound(prob1: SlotProblem, global0: GlobalResult | None = None, tol: float = 1e-3) -> float:
+    """A certified upper bound (nats) on the psi = 1 slot objective.
+
+    With psi = 1 the DL beams share the budget with R (P1d) and suffer R's
+    interference, so the DL SINR tuples of psi = 1 form a subset of those of
+    psi = 0 under the same floors; and each UL SINR, echo-overlapped or not, is at
+    most the echo-free MVDR SINR.  Hence
+
+        objective_1 <= a_DL max_W sum_k log(1 + SINR_k^DL) + (a_UL1 + a_UL2) sum_k log(1 + SINR_k^MVDR),
+
+    the first term certified from above by the psi = 0 BRB (its upper bound on the DL
+    part).  The bound ignores the echo and the sensing QoS, so it is loose exactly by
+    what sensing costs the uplink.
+    """
+    prob0 = SlotProblem(prob1.params, prob1.ch, 0)
+    g = solve_global(prob0, tol=tol) if global0 is None else global0
+    _, sinr_ul, ul0_nats = _ul_part(prob0)
+    dl_ub = g.upper_nats - ul0_nats  # the DL part of the psi = 0 bound
+    a0_1, a1_1, a2_1 = prob1.weights
+    a0_0 = prob0.weights[0]
+    return float(dl_ub * a0_1 / a0_0 + np.sum((a1_1 + a2_1) * np.log1p(sinr_ul)))

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -18,7 +18,7 @@ from .slot import SlotProblem, VectorBeams
 
 __all__ = ["BeamformingResult", "optimize_beamforming", "baseline_beamforming", "METHODS", "BASELINES"]
 
-METHODS = ("paper", "fast")
+METHODS = ("paper", "fast", "global")
 
 #: Bump whenever a change alters what an optimiser returns (defaults, starts, tolerances):
 #: it is part of every rate-map cache key, so stale caches miss instead of serving old rates.
@@ -54,6 +54,9 @@ class BeamformingResult:
         Wall time of the call and the time reported by the conic solver.
     notes : list of str
         What happened that a reader should know (fallbacks, rejected steps).
+    upper_bound, gap : float or None
+        ``method="global"`` only: a certified upper bound on the slot throughput
+        (bit/s/Hz, like ``throughput``) and ``(upper_bound - throughput) / upper_bound``.
     """
 
     method: str
@@ -69,6 +72,8 @@ class BeamformingResult:
     time_s: float = 0.0
     solver_time_s: float = 0.0
     notes: list = field(default_factory=list)
+    upper_bound: float | None = None
+    gap: float | None = None
 
     @property
     def throughput(self) -> float:
@@ -116,13 +121,18 @@ def optimize_beamforming(
     q : (2,) UAV horizontal position, metres.
     psi : 0 or 1
         Sensing indicator of the slot.
-    method : ``"paper"`` or ``"fast"``
+    method : ``"paper"``, ``"fast"`` or ``"global"``
         ``"paper"``: Alg. 4 as printed, each subproblem an SDP (Alg. 2 for W,
         QT-SDR for V, Alg. 3 for R, P10 for U) from a feasible phase-1 start,
         each step accepted only if feasible and not worse
         (:mod:`aisac_teach.bf_paper`).  ``"fast"``: the same problem via the
         uplink-downlink duality, closed-form receivers and SOCP steps
-        (:mod:`aisac_teach.bf_fast`).
+        (:mod:`aisac_teach.bf_fast`).  ``"global"`` (psi = 0 only): the certified
+        optimum by branch and bound (:mod:`aisac_teach.global_opt`), with
+        ``result.upper_bound`` and ``result.gap <= tol``; options ``tol`` (1e-3),
+        ``time_limit_s`` (600; when hit, ``gap`` is what was certified so far),
+        ``max_boxes``.  With psi = 0 an :class:`InfeasibleError` of every method
+        is certified: the QoS is decided exactly before raising.
     allow_infeasible : bool
         With False (default) a slot whose QoS cannot be met raises
         :class:`InfeasibleError` naming the failed constraints; with True it
@@ -149,6 +159,8 @@ def optimize_beamforming(
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
     t0 = time.perf_counter()
     prob = SlotProblem(scenario.params, channels(scenario, q), psi)
+    if method == "global":
+        return _optimize_global(prob, t0, allow_infeasible, seed, **options)
     if method == "fast":
         from .bf_fast import solve_fast
 
@@ -159,11 +171,70 @@ def optimize_beamforming(
 
         x, hist, log, ratios, closest = solve_paper(prob, **options)
         recovery = "matched vectors: w_k = W_k h_k / sqrt(h_k^H W_k h_k), v_k likewise with h_k, r_j and u_j with b_j"
+    if x is None and psi == 0:
+        x, closest, certified = _psi0_exact_start(prob, log, closest)
+        if x is not None:
+            hist = []
+        elif certified and not allow_infeasible:
+            viol = evaluate_channels(prob.params, prob.ch, prob.to_beams(closest), psi).violations if closest else ()
+            raise InfeasibleError([certified, *viol])
     if x is None:
         if closest is None:
             raise InfeasibleError(["(P1b) no DL beams meet the DL QoS at any power"] + log.notes)
         return _result(prob, method, closest, [], log, ratios, recovery, t0, allow_infeasible)
     return _result(prob, method, x, hist, log, ratios, recovery, t0, allow_infeasible)
+
+
+def _psi0_exact_start(prob, log, closest):
+    """psi = 0 and no feasible point found: decide the QoS exactly; climb from the certified point if feasible.
+
+    Returns ``(x or None, closest, certificate line or None)``.
+
+    The DL floors are decided by :func:`aisac_teach.global_opt.dl_qos_feasible` and the UL floors by the
+    MVDR combiners (they maximise every UL SINR), so an :class:`InfeasibleError` after this is certified.
+    """
+    from .bf_fast import ascend
+    from .global_opt import _assemble, _ul_part, dl_qos_feasible
+
+    ok, cert = dl_qos_feasible(prob)
+    v, sinr_ul, _ = _ul_part(prob)
+    if not ok:
+        log.notes.append("(P1b) certified infeasible: dual-uplink powers summing to "
+                         f"{np.sum(cert):.6g} x P_max prove that the DL floors need more than P_max")
+        return None, closest, log.notes[-1]
+    x0 = _assemble(prob, cert, v)
+    if not np.all(sinr_ul >= prob.gamma_ul * (1 - 1e-9)):
+        log.notes.append("(P1c) certified infeasible: the MVDR combiners maximise every UL SINR and miss the floor")
+        return None, x0, log.notes[-1]
+    log.notes.append("the search found no feasible point; the exact psi = 0 test found one and the ascent starts there")
+    if not prob.state(x0).feasible:  # rounding at the boundary: report, do not certify
+        return None, x0, None
+    return ascend(prob, x0, log, 60, 1e-7, [], allow_socp=True), closest, None
+
+
+def _optimize_global(prob, t0, allow_infeasible, seed, tol=1e-3, time_limit_s=600.0, max_boxes=3_000_000):
+    """``method="global"``: the fast method's beams seed :func:`aisac_teach.global_opt.solve_global`."""
+    from .bf_fast import Log, initial_beams, solve_fast
+    from .global_opt import solve_global
+
+    if prob.psi != 0:
+        raise ValueError("method='global' certifies psi = 0 slots only (psi = 1: see global_opt.psi1_upper_bound)")
+    log = Log()
+    x_fast, *_ = solve_fast(prob, rng=np.random.default_rng(seed))
+    g = solve_global(prob, tol=tol, time_limit_s=time_limit_s, max_boxes=max_boxes,
+                     seed_w=None if x_fast is None else x_fast.w)
+    log.notes.extend(g.notes)
+    log.notes.append(f"branch and bound: {g.boxes} boxes branched, converged={g.converged}")
+    ratios = {"W": [], "V": [], "R": [], "U": []}
+    recovery = "none needed: beams from the dual-uplink powers (duality)"
+    if g.x is None or not g.ul_feasible:
+        if not allow_infeasible:
+            raise InfeasibleError([n for n in g.notes if n.startswith("(P1")] or ["(P1b) infeasible"])
+        x = g.x if g.x is not None else initial_beams(prob, "rzf")
+        return _result(prob, "global", x, [], log, ratios, recovery, t0, True)
+    res = _result(prob, "global", g.x, [g.lower_nats], log, ratios, recovery, t0, allow_infeasible)
+    ub = max(g.upper_nats / np.log(2.0), res.throughput)
+    return replace(res, upper_bound=ub, gap=(ub - res.throughput) / ub, time_s=time.perf_counter() - t0)
 
 
 def baseline_beamforming(scenario: Scenario, q, psi: int, kind: str, *, reference: Beams | None = None,

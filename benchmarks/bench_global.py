@@ -1,11 +1,12 @@
 """How far from the optimum? fast / global and paper / global over random slots, with the time of each.
 
-Usage: python benchmarks/bench_global.py [--per-drop 6] [--paper 10] [--time-limit 25] [--seed 0]
+Usage: python benchmarks/bench_global.py [--per-drop 6] [--paper 10] [--time-limit 120] [--max-boxes 150000]
+                                          [--seed 0] [--summarise]
                                           [--out benchmarks/results/global.md] [--data book/data/global_gap.json]
 
 Slots: every altitude in ALTITUDES_M x every UE drop in SEEDS x ``--per-drop`` random cells
 (``numpy.random.default_rng(seed)``).  For each psi = 0 slot: ``method="fast"``,
-``method="global"`` (tol 1e-3, ``--time-limit`` seconds; a slot that hits the limit
+``method="global"`` (tol 1e-3, ``--max-boxes`` boxes or ``--time-limit`` seconds; a slot that hits a limit
 still has a certified gap, reported as such) and, on the first ``--paper`` slots,
 ``method="paper"`` with its default options.  The ratio method / global uses the
 global method's *achieved* throughput; ``fast / upper_bound`` is the certified lower
@@ -47,33 +48,46 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--per-drop", type=int, default=6)
     ap.add_argument("--paper", type=int, default=10)
-    ap.add_argument("--time-limit", type=float, default=25.0)
+    ap.add_argument("--time-limit", type=float, default=120.0)
+    ap.add_argument("--max-boxes", type=int, default=150_000,
+                    help="box budget of global per slot (deterministic, unlike a wall-time limit on a shared machine)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--summarise", action="store_true", help="only rewrite the report from --data")
     ap.add_argument("--out", default="benchmarks/results/global.md")
     ap.add_argument("--data", default="book/data/global_gap.json")
     args = ap.parse_args()
     rng = np.random.default_rng(args.seed)
     base = at.SystemParams.paper()
-    rows = []
+    # every (altitude, drop) pair gets per-drop cells; slots run round-robin over the pairs,
+    # so a run stopped early still covers every altitude and drop
+    pairs = []
     for alt in ALTITUDES_M:
         p = base if alt is None else dataclasses.replace(base, altitude_m=alt)
         for seed in SEEDS:
-            sc = at.Scenario.paper(seed=seed, params=p)
-            for _ in range(args.per_drop):
-                cell = tuple(int(c) for c in rng.integers(0, p.grid_n, 2))
+            cells = [tuple(int(c) for c in rng.integers(0, p.grid_n, 2)) for _ in range(args.per_drop)]
+            pairs.append((p, seed, at.Scenario.paper(seed=seed, params=p), cells))
+    slots = [(p, seed, sc, cells[i]) for i in range(args.per_drop) for p, seed, sc, cells in pairs]
+    rows = []
+    if args.summarise:
+        with open(args.data) as f:
+            rows = json.load(f)["rows"]
+        slots = []
+    for p, seed, sc, cell in slots:
+        if True:
+            if True:
                 q = sc.position_of(*cell)
                 row = {"altitude_m": p.altitude_m, "seed": seed if seed is not None else "default",
                        "cell": list(cell)}
                 fast, row["fast_s"] = timed(at.optimize_beamforming, sc, q, 0, "fast")
                 glob, row["global_s"] = timed(at.optimize_beamforming, sc, q, 0, "global", tol=1e-3,
-                                             time_limit_s=args.time_limit)
+                                             time_limit_s=args.time_limit, max_boxes=args.max_boxes)
                 if isinstance(glob, Exception):
                     row.update(status="infeasible (certified)", note=str(glob)[:200])
                     row["fast_feasible"] = not isinstance(fast, Exception)
                     rows.append(row)
                     print(row, flush=True)
                     continue
-                row.update(status="converged" if glob.gap <= 1e-3 else "time limit",
+                row.update(status="converged" if glob.gap <= 1e-3 else "box budget",
                            global_tp=glob.throughput, upper_bound=glob.upper_bound, gap=glob.gap,
                            fast_tp=None if isinstance(fast, Exception) else fast.throughput)
                 if row["fast_tp"] is not None:
@@ -95,6 +109,8 @@ def main():
                     row["fast1_certified_ratio"] = f1.throughput / row["psi1_upper_bound"]
                 rows.append(row)
                 print({k: (round(v, 5) if isinstance(v, float) else v) for k, v in row.items()}, flush=True)
+        with open(args.data, "w") as f:  # after every slot: an interrupted run keeps what it measured
+            json.dump({"command": "(partial)", "rows": rows}, f, indent=1)
 
     def dist(key):
         xs = [r[key] for r in rows if key in r]
@@ -110,7 +126,7 @@ def main():
     solved = [r for r in rows if "gap" in r]
     bad = sorted((r for r in solved if "fast_ratio" in r), key=lambda r: r["fast_ratio"])
     cmd = (f"python benchmarks/bench_global.py --per-drop {args.per_drop} --paper {args.paper} "
-           f"--time-limit {args.time_limit:g} --seed {args.seed}")
+           f"--time-limit {args.time_limit:g} --max-boxes {args.max_boxes} --seed {args.seed}")
     lines = [
         "# How far from the optimum? (psi = 0 certified optimum, psi = 1 certified bound)",
         "",
@@ -120,8 +136,8 @@ def main():
         f"(2 shared cores, other jobs running: times are indicative).",
         "",
         f"- global: {sum(r['status'] == 'converged' for r in rows)} converged to gap <= 1e-3, "
-        f"{sum(r['status'] == 'time limit' for r in rows)} stopped at the {args.time_limit:g} s limit "
-        f"(their certified gap is in the table), {sum(r['status'].startswith('infeasible') for r in rows)} "
+        f"{sum(r['status'] != 'converged' and 'gap' in r for r in rows)} stopped at the box budget "
+        f"({args.max_boxes} boxes) or the {args.time_limit:g} s limit (their certified gap is below), {sum(r['status'].startswith('infeasible') for r in rows)} "
         "certified infeasible.",
         f"- certified gap of global: {dist('gap')}",
         f"- fast / global (achieved): {dist('fast_ratio')}",

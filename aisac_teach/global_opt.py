@@ -313,11 +313,16 @@ def _assemble(prob: SlotProblem, w, v):
 
 
 def _dual_gains(hd, lam):
-    """``s_k(lam_{-k}) = h_k^H (I + sum_{i != k} lam_i h_i h_i^H)^{-1} h_k`` for rows of lam (B, K)."""
-    Q = hd.shape[1]
-    A = np.eye(Q) + np.einsum("bk,ka,kc->bac", lam, hd, hd.conj())
-    X = np.linalg.solve(A, np.broadcast_to(hd.T, (lam.shape[0],) + hd.T.shape))
-    q = np.einsum("ka,bak->bk", hd.conj(), X).real
+    """``s_k(lam_{-k}) = h_k^H (I + sum_{i != k} lam_i h_i h_i^H)^{-1} h_k`` for rows of lam (B, K).
+
+    By the push-through identity ``H^* (I + H^T Lam H^*)^{-1} H^T = (I + G Lam)^{-1} G`` with the
+    K x K Gram matrix ``G = H^* H^T``, so a K x K solve replaces a Q x Q one; then
+    ``s_k = q_k / (1 - lam_k q_k)`` (matrix inversion lemma) with ``q_k = [(I + G Lam)^{-1} G]_kk``.
+    """
+    G = hd.conj() @ hd.T
+    K = G.shape[0]
+    M = np.eye(K) + G[None] * lam[:, None, :]
+    q = np.einsum("bkk->bk", np.linalg.solve(M, np.broadcast_to(G, M.shape))).real
     return q / np.clip(1.0 - lam * q, 1e-300, None)
 
 
@@ -417,7 +422,8 @@ def solve_global(prob: SlotProblem, tol: float = 1e-3, max_boxes: int = 3_000_00
         # the box on the simplex matter: there lam_k = 1 - sum_{i != k} lam_i >= 1 - sum_{i != k} u_i
         el = np.maximum(el, 1.0 - (eu.sum(axis=1, keepdims=True) - eu))
         cap = np.minimum(eu, 1.0 - (el.sum(axis=1, keepdims=True) - el))
-        s = _dual_gains(hd, el)
+        # 1e-7: a margin far above the rounding of the K x K solves (~1e-9 relative at SNRs of 1e6)
+        s = _dual_gains(hd, el) * (1 + 1e-7)
         g_up = np.where(cap > 0, cap, 0.0) * s
         infeasible = np.any(g_up < gm * (1 - 1e-9), axis=1) | (el.sum(axis=1) > 1.0) | (eu.sum(axis=1) < 1.0)
         return np.where(infeasible, -np.inf, c * np.sum(np.log1p(g_up), axis=1))

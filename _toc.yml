@@ -11,6 +11,7 @@ parts:
       - file: book/fractional_programming
       - file: book/sdr
       - file: book/beamforming_ao
+      - file: book/beamforming_gap
   - caption: Trajectories
     chapters:
       - file: book/trajectories

@@ -101,9 +101,11 @@ def brute_force_dl_beams(prob, n=20000, seed=0):
     return best
 
 
-@pytest.mark.parametrize("cell", [(3, 4), (10, 10), (16, 12)])
-def test_two_user_global_matches_brute_force(cell):
-    s2 = small_scenario(K=2, Q=4, seed=5)
+@pytest.mark.parametrize("Q, seed, cell", [(4, 5, (3, 4)), (4, 5, (10, 10)), (4, 5, (16, 12)),
+                                           (2, 3, (5, 15)), (2, 4, (3, 4))])
+def test_two_user_global_matches_brute_force(Q, seed, cell):
+    """Q = 2 cases: several local maxima along the power split, the best one next to a DL floor."""
+    s2 = small_scenario(K=2, Q=Q, seed=seed)
     q = s2.position_of(*cell)
     prob = SlotProblem.at(s2, q, 0)
     res = at.optimize_beamforming(s2, q, 0, "global", tol=1e-4)

@@ -185,3 +185,20 @@ def test_certified_infeasible_global_raises_unless_asked(sc):
         at.optimize_beamforming(s2, q, 0, "global")
     res = at.optimize_beamforming(s2, q, 0, "global", allow_infeasible=True)
     assert not res.feasible and res.upper_bound is None
+
+
+def test_two_ues_at_one_place_share_a_channel():
+    """Identical channels: with floors gamma each, feasible iff 2 gamma / (1 + gamma) < 1 (at any power).
+
+    Floors of -5.2 dB (0.3) pass; 0.3 dB (1.07) can never be met, and both methods say so with a certificate.
+    """
+    p = at.SystemParams.paper(K=3, Q=6)
+    ue = np.array([[300.0, 300.0], [300.0, 300.0], [700.0, 600.0]])
+    q = at.Scenario(p, ue).position_of(10, 10)
+    ok = at.optimize_beamforming(at.Scenario(p, ue), q, 0, "global")
+    assert ok.feasible and ok.gap <= 1e-3
+    assert ok.throughput >= at.optimize_beamforming(at.Scenario(p, ue), q, 0, "fast").throughput - 1e-9
+    bad = at.Scenario(dataclasses.replace(p, sinr_dl_min_db=0.3), ue)
+    for method in ("fast", "global"):
+        with pytest.raises(at.InfeasibleError, match="certified"):
+            at.optimize_beamforming(bad, q, 0, method)

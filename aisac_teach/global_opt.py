@@ -8,13 +8,14 @@ DL weighted sum rate under the DL floors (P1b) and the sum-power budget (P1d):
 
     max_W  a_DL sum_k log(1 + SINR_k^DL(W))   s.t.  SINR_k^DL >= gamma_min,  sum_k tr(W_k) <= P_max.
 
-Its feasible set in the space of per-UE rates ``r_k = log(1 + SINR_k)`` is *normal*
-(any point below a feasible point is feasible: lower the SINR targets and the
-minimum power does not grow) and the objective ``a_DL sum_k r_k`` is increasing,
-so it is a monotonic optimisation problem (Tuy 2000).  This module solves it by
-branch-reduce-and-bound (BRB) over boxes of rate tuples (Tuy, Al-Khayyal and
-Thach 2005; Bjornson, Zheng, Bengtsson and Ottersten 2012; Bjornson and Jorswieck
-2013, Sec. 2.3), each box's corners decided by an *exact* feasibility test:
+By the uplink-downlink duality (Schubert and Boche 2004) its SINR tuples are those of
+the dual uplink with powers lam on the simplex and MMSE receivers, whose SINRs
+increase in the own power and decrease in every other: a *mixed monotonic* program
+(Matthiesen et al. 2020), a relative of Tuy's monotonic optimisation (Tuy 2000)
+and of the branch-reduce-and-bound of Bjornson, Zheng, Bengtsson and Ottersten
+(2012).  :func:`solve_global` solves it by branch and bound over boxes of dual
+powers with closed-form bounds.  The QoS feasibility is decided exactly
+(:func:`dl_min_power`, :func:`dl_qos_feasible`):
 
 * for fixed SINR targets gamma, the least DL sum power equals that of the dual
   uplink with MMSE receivers (Schubert and Boche 2004).  Its power vector is the
@@ -42,11 +43,12 @@ E. Bjornson, G. Zheng, M. Bengtsson, B. Ottersten, "Robust monotonic optimizatio
 M. Schubert, H. Boche, "Solution of the multiuser downlink beamforming problem with
   individual SINR constraints", IEEE Trans. Veh. Technol. 53(1), 2004.
 R. D. Yates, "A framework for uplink power control in cellular radio systems", IEEE JSAC 13(7), 1995.
+B. Matthiesen, C. Hellings, E. A. Jorswieck, W. Utschick, "Mixed monotonic programming for fast
+  global optimization", IEEE Trans. Signal Process. 68, 2020.
 """
 
 from __future__ import annotations
 
-import heapq
 import time
 from dataclasses import dataclass, field
 
@@ -289,7 +291,7 @@ class GlobalResult:
     lower_nats: float  # objective of x (DL weighted sum rate + fixed UL part)
     upper_nats: float  # certified bound on the slot objective
     boxes: int  # boxes branched
-    tests: int  # SINR-target feasibility tests
+    tests: int  # boxes bounded (two children per branched box)
     converged: bool
     notes: list = field(default_factory=list)
     ul_feasible: bool = True

@@ -205,7 +205,7 @@ def _psi0_exact_start(prob, log, closest):
     x0 = _assemble(prob, cert, v)
     if not np.all(sinr_ul >= prob.gamma_ul * (1 - 1e-9)):
         log.notes.append("(P1c) certified infeasible: the MVDR combiners maximise every UL SINR and miss the floor")
-        return None, x0, log.notes[-1]
+        return None, (x0 if closest is None else closest), log.notes[-1]
     log.notes.append("the search found no feasible point; the exact psi = 0 test found one and the ascent starts there")
     if not prob.state(x0).feasible:  # rounding at the boundary: report, do not certify
         return None, x0, None

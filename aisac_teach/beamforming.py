@@ -215,10 +215,11 @@ def _psi0_exact_start(prob, log, closest):
 def _optimize_global(prob, t0, allow_infeasible, seed, tol=1e-3, time_limit_s=600.0, max_boxes=3_000_000):
     """``method="global"``: the fast method's beams seed :func:`aisac_teach.global_opt.solve_global`."""
     from .bf_fast import Log, initial_beams, solve_fast
-    from .global_opt import solve_global
+    from .global_opt import check_options, solve_global
 
     if prob.psi != 0:
         raise ValueError("method='global' certifies psi = 0 slots only (psi = 1: see global_opt.psi1_upper_bound)")
+    check_options(prob, tol, time_limit_s, max_boxes)
     log = Log()
     x_fast, *_ = solve_fast(prob, rng=np.random.default_rng(seed))
     g = solve_global(prob, tol=tol, time_limit_s=time_limit_s, max_boxes=max_boxes,

@@ -64,6 +64,7 @@ __all__ = [
     "GlobalResult",
     "solve_global",
     "psi1_upper_bound",
+    "check_options",
     "MAX_K",
 ]
 
@@ -328,6 +329,20 @@ def _dual_gains(hd, lam):
     return q / np.clip(1.0 - lam * q, 1e-300, None)
 
 
+def check_options(prob: SlotProblem, tol, time_limit_s, max_boxes) -> None:
+    """ValueError naming the field for a slot or an option that :func:`solve_global` cannot take."""
+    if prob.psi != 0:
+        raise ValueError(f"solve_global certifies psi = 0 slots only, got psi = {prob.psi}")
+    if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not 0 < tol < 1:
+        raise ValueError(f"tol must be a relative gap in (0, 1), got {tol!r}")
+    if prob.K > MAX_K:
+        raise ValueError(f"method='global' supports K <= {MAX_K} UEs, got K = {prob.K}")
+    if isinstance(time_limit_s, bool) or not isinstance(time_limit_s, (int, float)) or not time_limit_s > 0:
+        raise ValueError(f"time_limit_s must be > 0 seconds, got {time_limit_s!r}")
+    if isinstance(max_boxes, bool) or not isinstance(max_boxes, (int, np.integer)) or max_boxes < 1:
+        raise ValueError(f"max_boxes must be an integer >= 1, got {max_boxes!r}")
+
+
 def solve_global(prob: SlotProblem, tol: float = 1e-3, max_boxes: int = 3_000_000, time_limit_s: float = 600.0,
                  batch: int = 1024, seed_w=None) -> GlobalResult:
     """Certified optimum of one psi = 0 slot by mixed-monotonic branch and bound over the dual-uplink powers.
@@ -370,12 +385,7 @@ def solve_global(prob: SlotProblem, tol: float = 1e-3, max_boxes: int = 3_000_00
     B. Matthiesen, C. Hellings, E. A. Jorswieck, W. Utschick, "Mixed monotonic programming
     for fast global optimization", IEEE Trans. Signal Process. 68, 2020.
     """
-    if prob.psi != 0:
-        raise ValueError(f"solve_global certifies psi = 0 slots only, got psi = {prob.psi}")
-    if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not 0 < tol < 1:
-        raise ValueError(f"tol must be a relative gap in (0, 1), got {tol!r}")
-    if prob.K > MAX_K:
-        raise ValueError(f"method='global' supports K <= {MAX_K} UEs, got K = {prob.K}")
+    check_options(prob, tol, time_limit_s, max_boxes)
     t0 = time.perf_counter()
     K, hd, gm = prob.K, prob.hd, prob.gamma_dl
     c = float(prob.weights[0])  # a_DL: weight of each DL log (nats)

@@ -169,6 +169,9 @@ def test_bad_inputs_raise_clear_errors(sc):
     for tol in (0.0, 1.0, -1e-3, True):
         with pytest.raises(ValueError, match="tol"):
             at.optimize_beamforming(sc, q, 0, "global", tol=tol)
+    for name, bad in (("time_limit_s", 0.0), ("time_limit_s", -1), ("max_boxes", 0), ("max_boxes", 2.5)):
+        with pytest.raises(ValueError, match=name):
+            at.optimize_beamforming(sc, q, 0, "global", **{name: bad})
     s7 = small_scenario(K=7, Q=8)
     with pytest.raises(ValueError, match="K <= 6"):
         at.optimize_beamforming(s7, s7.position_of(0, 10), 0, "global")

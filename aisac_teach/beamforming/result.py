@@ -45,6 +45,12 @@ class MethodOutput:
         (empty lists for methods that never form covariance matrices).
     recovery : str
         How rank-one vectors were obtained from relaxed matrices (or why none was needed).
+    upper_bound_nats : float or None
+        A certified upper bound on the slot objective (nats), for methods that prove one
+        (``"global"``); None otherwise.
+    certified_infeasible : bool
+        ``x`` is None because no feasible point exists (proved; the certificate is the first
+        note), not merely because none was found.
     """
 
     x: VectorBeams | None
@@ -53,6 +59,8 @@ class MethodOutput:
     closest: VectorBeams | None = None
     rank_one: dict = field(default_factory=_no_ratios)
     recovery: str = ""
+    upper_bound_nats: float | None = None
+    certified_infeasible: bool = False
 
 
 @dataclass(frozen=True)
@@ -83,6 +91,9 @@ class BeamformingResult:
         Wall time of the call and the time reported by the conic solver.
     notes : list of str
         What happened that a reader should know (fallbacks, rejected steps).
+    upper_bound, gap : float or None
+        Methods that certify their result (``"global"``) only: a certified upper bound on the
+        slot throughput (bit/s/Hz, like ``throughput``) and ``(upper_bound - throughput) / upper_bound``.
     """
 
     method: str
@@ -98,6 +109,8 @@ class BeamformingResult:
     time_s: float = 0.0
     solver_time_s: float = 0.0
     notes: list = field(default_factory=list)
+    upper_bound: float | None = None
+    gap: float | None = None
 
     @property
     def throughput(self) -> float:
@@ -123,6 +136,9 @@ def build_result(prob: SlotProblem, method: str, out: MethodOutput, t0: float,
     if out.x is None:
         if out.closest is None:
             raise InfeasibleError(["(P1b) no DL beams meet the DL QoS at any power"] + log.notes)
+        if out.certified_infeasible and not allow_infeasible:
+            viol = evaluate_channels(prob.params, prob.ch, prob.to_beams(out.closest), prob.psi).violations
+            raise InfeasibleError([log.notes[0], *viol])
         x, history_nats = out.closest, []
     else:
         x, history_nats = out.x, out.history_nats
@@ -131,6 +147,10 @@ def build_result(prob: SlotProblem, method: str, out: MethodOutput, t0: float,
     if not metrics.feasible and not allow_infeasible:
         raise InfeasibleError(metrics.violations)
     hist = np.asarray(history_nats, float) / np.log(2.0)
+    upper = gap = None
+    if out.upper_bound_nats is not None and out.x is not None:
+        upper = max(out.upper_bound_nats / np.log(2.0), metrics.throughput)
+        gap = (upper - metrics.throughput) / upper
     return BeamformingResult(
         method=method,
         psi=prob.psi,
@@ -145,4 +165,6 @@ def build_result(prob: SlotProblem, method: str, out: MethodOutput, t0: float,
         time_s=time.perf_counter() - t0,
         solver_time_s=log.solver_time_s,
         notes=list(log.notes),
+        upper_bound=upper,
+        gap=gap,
     )

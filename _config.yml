@@ -63,6 +63,10 @@ sphinx:
   extra_extensions:
     - sphinx_exercise
     - sphinx_togglebutton
+    # API reference (book/api*.md): numpydoc docstrings through napoleon.
+    - sphinx.ext.autodoc
+    - sphinx.ext.autosummary
+    - sphinx.ext.napoleon
   local_extensions:
     aisac_book: book/_ext
   config:
@@ -85,3 +89,29 @@ sphinx:
     nb_merge_streams: true
     numfig: true
     language: en
+    # API reference: signatures without type hints and docstring types as plain
+    # text (numpydoc types such as "(K, Q) complex ndarray" are prose, not targets
+    # for -n); cross-references written as roles in docstrings are still checked.
+    autodoc_typehints: none
+    autodoc_member_order: bysource
+    autodoc_default_options:
+      show-inheritance: false
+    autosummary_generate: false
+    napoleon_google_docstring: false
+    napoleon_numpy_docstring: true
+    napoleon_use_param: false
+    napoleon_use_rtype: false
+    napoleon_use_ivar: true
+    # Docstring types are prose ("(K, Q) complex", "array_like"): -n checks only the
+    # classes and functions of aisac_teach itself (others have no target offline).
+    nitpick_ignore_regex:
+      - [py:class, '(?!aisac_teach\.).*']
+      - [py:func, '(os|concurrent|numpy|np|scipy|cvxpy|cp|matplotlib|plt|ipywidgets|dataclasses)\..*']
+      - [py:class, '(numpy|concurrent|ipywidgets|matplotlib)\..*']
+      # Internal modules (solver code, calibration) are not part of the reference:
+      # docstrings may name them, the reference documents the public paths only.
+      - [py:mod, 'aisac_teach\..*']
+      - [py:func, 'aisac_teach\.calibration\..*']
+      # Helpers of the rate-map module named in its docstrings (it is moving to
+      # aisac_teach.reproduce; only its top-level names are documented).
+      - [py:func, '(default_cache_dir|beamforming_rate)']

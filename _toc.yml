@@ -21,4 +21,17 @@ parts:
     chapters:
       - file: book/assumptions
       - file: book/instructors
+      - file: book/api
+        sections:
+          - file: book/api/package
+          - file: book/api/params
+          - file: book/api/geometry
+          - file: book/api/channels
+          - file: book/api/metrics
+          - file: book/api/schedules
+          - file: book/api/errors
+          - file: book/api/beamforming
+          - file: book/api/trajectory
+          - file: book/api/plotting
+          - file: book/api/explore
       - file: book/bibliography

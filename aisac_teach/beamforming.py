@@ -18,11 +18,13 @@ from .slot import SlotProblem, VectorBeams
 
 __all__ = ["BeamformingResult", "optimize_beamforming", "baseline_beamforming", "METHODS", "BASELINES"]
 
+#: Names accepted by ``optimize_beamforming(..., method=...)``.
 METHODS = ("paper", "fast")
 
 #: Bump whenever a change alters what an optimiser returns (defaults, starts, tolerances):
 #: it is part of every rate-map cache key, so stale caches miss instead of serving old rates.
 RESULTS_REVISION = "2026-12-13.1"
+#: Names accepted by ``baseline_beamforming(..., kind=...)`` (the Fig. 8 benchmarks).
 BASELINES = ("equal_power", "random")
 
 

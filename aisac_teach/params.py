@@ -95,7 +95,7 @@ class SystemParams:
     ue_power_dbm: float = 25.0  #: p_k
     pmax_dbm: float = 37.0  #: P_max^uav
     noise_dbm: float = -110.0  #: sigma^2 for DL, UL and sensing
-    rcs: float = 1.0  #: |sigma_j|, radar cross-section of every sensing location
+    rcs: float = 1.0  #: ``|sigma_j|``, radar cross-section of every sensing location
     sinr_dl_min_db: float = CALIBRATED_COMM_SINR_MIN_DB  #: gamma_th^DL
     sinr_ul_min_db: float = CALIBRATED_COMM_SINR_MIN_DB  #: gamma_th^UL
     sinr_sens_min_db: float = 3.0  #: gamma_th^Sens

@@ -20,6 +20,7 @@ __all__ = [
     "POLICY_NAMES",
 ]
 
+#: Policy number (1..4, Section IV-D) -> its name in the figures.
 POLICY_NAMES = {
     1: "Policy 1: no sensing",
     2: "Policy 2: AISAC intervals 1, 2, 4, 8, 8, ...",

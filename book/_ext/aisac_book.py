@@ -12,12 +12,25 @@ widget manager, and MathJax 2's ``Hub.Queue`` for ipywidgets on MathJax 3), sets
 theme's default colour mode (an empty one makes pydata-sphinx-theme log a console
 error on every page) and drops the duplicate inline scripts that sphinx-thebe
 registers twice (``const THEBE_JS_URL`` declared twice is a JavaScript error).
+
+For the API reference (book/api*.md) it resolves a Python cross-reference that
+names an ``aisac_teach`` object by any path that imports it (``aisac_teach.evaluate``
+for ``aisac_teach.metrics.evaluate``, a bare ``InfeasibleError`` inside a module that
+imports it) to the one place that documents that object, by object identity: so
+chapters and docstrings may use the short top-level names, and the links survive
+the package's reorganisation. And it adds to every documented object a line
+"Taught in:" with links to the chapters whose ``{py:func}`` (or other ``py``) roles
+point at it.
 """
 
 from __future__ import annotations
 
 import os
 
+import importlib
+
+from docutils import nodes
+from sphinx import addnodes
 from sphinx.application import Sphinx
 from sphinx.config import Config
 from sphinx.util import logging
@@ -77,10 +90,143 @@ def drop_duplicate_scripts(app: Sphinx, pagename, templatename, context, doctree
     scripts[:] = kept
 
 
+def _import_path(path: str):
+    """The object at a dotted path (module attributes included), or None."""
+    parts = path.split(".")
+    for i in range(len(parts), 0, -1):
+        try:
+            obj = importlib.import_module(".".join(parts[:i]))
+        except Exception:  # not a module (or not importable): try a shorter prefix
+            continue
+        try:
+            for attr in parts[i:]:
+                obj = getattr(obj, attr)
+        except AttributeError:
+            return None
+        return obj
+    return None
+
+
+def _identity_key(obj):
+    # Only objects with a stable identity (functions, classes, modules, containers):
+    # never small ints or strings, which Python may share between unrelated names.
+    if callable(obj) or isinstance(obj, (type, dict, list, tuple, frozenset, set)) or hasattr(obj, "__path__"):
+        return id(obj)
+    return None
+
+
+def _documented_by_identity(env) -> dict:
+    """id(object) -> documented name, for every aisac_teach object of the py domain."""
+    domain = env.get_domain("py")
+    objects = domain.objects
+    cache = getattr(env, "_aisac_identity", None)
+    if cache is not None and cache[0] == len(objects):
+        return cache[1]
+    table = {}
+    for name in sorted(objects):
+        if name.startswith("aisac_teach") and not objects[name].aliased:
+            key = _identity_key(_import_path(name))
+            if key is not None:
+                table.setdefault(key, name)
+    env._aisac_identity = (len(objects), table)
+    return table
+
+
+def resolve_by_identity(app: Sphinx, env, node, contnode):
+    """missing-reference: an aisac_teach object named by another import path."""
+    if node.get("refdomain") != "py":
+        return None
+    target = node.get("reftarget", "")
+    candidates = [target]
+    if node.get("py:module"):
+        candidates.insert(0, f"{node['py:module']}.{target}")
+    for cand in candidates:
+        if not cand.startswith("aisac_teach"):
+            continue
+        key = _identity_key(_import_path(cand))
+        name = _documented_by_identity(env).get(key) if key is not None else None
+        if name:
+            from sphinx.util.nodes import make_refnode
+
+            entry = env.get_domain("py").objects[name]
+            return make_refnode(app.builder, node["refdoc"], entry.docname, entry.node_id, contnode, name)
+    return None
+
+
+def _is_reference_page(docname: str) -> bool:
+    return docname == "book/api" or docname.startswith("book/api/")
+
+
+def collect_teaching_links(app: Sphinx, doctree) -> None:
+    """doctree-read: remember which py objects each chapter refers to."""
+    env = app.env
+    docname = env.docname
+    if _is_reference_page(docname):
+        return
+    store = env.__dict__.setdefault("aisac_taught", {})
+    for old in [k for k, docs in store.items() if docname in docs]:
+        store[old].discard(docname)
+    for ref in doctree.findall(addnodes.pending_xref):
+        if ref.get("refdomain") == "py" and ref.get("reftarget", "").startswith("aisac_teach"):
+            store.setdefault(ref["reftarget"], set()).add(docname)
+
+
+def merge_teaching_links(app, env, docnames, other) -> None:
+    store = env.__dict__.setdefault("aisac_taught", {})
+    for target, docs in getattr(other, "aisac_taught", {}).items():
+        store.setdefault(target, set()).update(docs)
+
+
+def purge_teaching_links(app, env, docname) -> None:
+    for docs in env.__dict__.get("aisac_taught", {}).values():
+        docs.discard(docname)
+
+
+def add_teaching_links(app: Sphinx, doctree, docname: str) -> None:
+    """doctree-resolved: on the API pages, add "Taught in:" under each documented object."""
+    if not _is_reference_page(docname):
+        return
+    env = app.env
+    by_id = {}
+    for target, docs in env.__dict__.get("aisac_taught", {}).items():
+        key = _identity_key(_import_path(target))
+        if key is not None and docs:
+            by_id.setdefault(key, set()).update(docs)
+    if not by_id:
+        return
+    for desc in doctree.findall(addnodes.desc):
+        if desc.get("domain") != "py":
+            continue
+        sig = next(iter(desc.findall(addnodes.desc_signature)), None)
+        if sig is None or not sig.get("fullname"):
+            continue
+        full = f"{sig.get('module')}.{sig['fullname']}" if sig.get("module") else sig["fullname"]
+        key = _identity_key(_import_path(full))
+        docs = sorted(by_id.get(key, ())) if key is not None else []
+        if not docs:
+            continue
+        para = nodes.paragraph(classes=["aisac-taught-in"])
+        para += nodes.strong(text="Taught in: ")
+        for i, doc in enumerate(docs):
+            if i:
+                para += nodes.Text(", ")
+            ref = nodes.reference("", "", internal=True, refuri=app.builder.get_relative_uri(docname, doc))
+            ref += nodes.Text(env.titles[doc].astext() if doc in env.titles else doc)
+            para += ref
+        content = next(iter(desc.findall(addnodes.desc_content)), None)
+        if content is not None:
+            content.insert(0, para)
+
+
 def setup(app: Sphinx) -> dict:
     # Before sphinx-book-theme reads the options (its handlers run at builder-inited).
     app.connect("config-inited", guard_launch_buttons, priority=100)
     app.connect("config-inited", add_static_and_theme_defaults, priority=100)
     # After every extension has added its per-page scripts (myst-nb, mathjax: 500).
     app.connect("html-page-context", drop_duplicate_scripts, priority=900)
+    app.connect("missing-reference", resolve_by_identity)
+    app.connect("doctree-read", collect_teaching_links)
+    app.connect("env-merge-info", merge_teaching_links)
+    app.connect("env-purge-doc", purge_teaching_links)
+    app.connect("doctree-resolved", add_teaching_links)
     return {"parallel_read_safe": True, "parallel_write_safe": True}

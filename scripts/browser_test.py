@@ -19,8 +19,15 @@ the site by scripts/vendor_js.sh). For each page of _toc.yml it checks:
   filled widget area, none shows "Error displaying widget";
 - no CDN reference in the page's HTML for the vendored libraries.
 
+On pages with widgets it then moves every slider (keyboard on the noUiSlider handle)
+and every dropdown (the next option) and fails unless the pixels of the figure shown
+in that widget area change, with no JavaScript error meanwhile: the static page has
+no kernel, so this checks the precomputed states of aisac_teach.explore.
+
 It saves a full-page screenshot per page (<out>/<page>.png), one of the first widget
-area where there is one (<out>/<page>-widget.png), and <out>/report.json. The last
+area where there is one (<out>/<page>-widget.png), the widget area before and after
+each control move (<out>/<page>-ctl<i>-before.png, -after.png), a full-page
+screenshot in the theme's dark mode (<out>/<page>-dark.png), and <out>/report.json. The last
 line reads "browser test: N passed, M failed"; the exit code is 1 if any page failed.
 
 Driven by Playwright (PyPI `playwright`) with the system Chromium: Playwright's own
@@ -199,6 +206,91 @@ INSPECT = """() => {
 }"""
 
 
+# Controls the test moves: sliders (their noUiSlider handle) and dropdowns inside widget
+# areas. The explore helper's "live" toggle needs a kernel and is not a control here.
+CONTROLS = """() => {
+  const out = [];
+  document.querySelectorAll('.widget-subarea').forEach((area, a) => {
+    area.querySelectorAll('.noUi-handle, select').forEach((el, c) => {
+      if (!el.offsetParent) return;                       // hidden (e.g. live-mode sliders)
+      const w = el.closest('.widget-slider, .widget-dropdown, .jupyter-widgets');
+      const label = w && w.querySelector('.widget-label');
+      const id = `aisac-ctl-${a}-${c}`;
+      el.setAttribute('data-aisac-ctl', id);
+      out.push({id, area: a, kind: el.tagName === 'SELECT' ? 'dropdown' : 'slider',
+                label: label ? label.textContent.trim() : '',
+                at_max: el.getAttribute('aria-valuenow') !== null && el.getAttribute('aria-valuenow') === el.getAttribute('aria-valuemax'),
+                options: el.tagName === 'SELECT' ? el.options.length : 0,
+                selected: el.tagName === 'SELECT' ? el.selectedIndex : -1});
+    });
+  });
+  return out;
+}"""
+# What the widget area shows: its visible images (bounding boxes, for screenshots)
+# and the text of its visible HTML outputs.
+VIEW = """(a) => {
+  const area = document.querySelectorAll('.widget-subarea')[a];
+  const imgs = Array.from(area.querySelectorAll('img')).filter(i => i.offsetParent && i.naturalWidth > 0);
+  imgs.forEach((img, k) => img.setAttribute('data-aisac-view', String(k)));
+  area.querySelectorAll('img').forEach(i => { if (!imgs.includes(i)) i.removeAttribute('data-aisac-view'); });
+  const html = Array.from(area.querySelectorAll('.widget-html-content')).filter(e => e.offsetParent)
+      .map(e => e.textContent).join('\n');
+  return {images: imgs.length, html};
+}"""
+
+
+def view_signature(page, area: int) -> tuple[bytes, str, int]:
+    """Pixels of every image shown in widget area ``area`` and its visible HTML text."""
+    info = page.evaluate(VIEW, area)
+    pixels = b"".join(
+        page.locator(f".widget-subarea >> nth={area}").locator(f'img[data-aisac-view="{k}"]').screenshot()
+        for k in range(info["images"])
+    )
+    return pixels, info["html"], info["images"]
+
+
+def move_controls(page, out: Path, name: str, js_errors: list[str]) -> list[dict]:
+    """Move every slider and dropdown once; report whether the displayed figure changed.
+
+    A slider gets ArrowRight on its handle (ArrowLeft when it sits at its maximum), a
+    dropdown the next option (the previous one at the end). The figure "changed" when
+    the pixels of the images shown in the same widget area differ afterwards (a mere
+    new blob URL does not count). Screenshots of the widget area before and after
+    every move go to <out>/<page>-ctl<i>-before.png / -after.png.
+    """
+    moves = []
+    for i, ctl in enumerate(page.evaluate(CONTROLS)):
+        area = page.locator(f".widget-subarea >> nth={ctl['area']}")
+        el = page.locator(f'[data-aisac-ctl="{ctl["id"]}"]')
+        el.scroll_into_view_if_needed()
+        before = view_signature(page, ctl["area"])
+        area.screenshot(path=str(out / f"{name}-ctl{i}-before.png"))
+        n_err = len(js_errors)
+        if ctl["kind"] == "slider":
+            el.focus()
+            key = "ArrowLeft" if ctl["at_max"] else "ArrowRight"
+            el.press(key)
+            how = key
+        else:
+            target = ctl["selected"] + 1 if ctl["selected"] + 1 < ctl["options"] else ctl["selected"] - 1
+            el.select_option(index=target)
+            how = f"option {ctl['selected']} -> {target}"
+        after, t0 = before, time.time()
+        while time.time() - t0 < 5:  # the view switches in the page (jslink); give it a moment
+            page.wait_for_timeout(150)
+            after = view_signature(page, ctl["area"])
+            if after[2] and after[0] != before[0]:
+                break
+        area.screenshot(path=str(out / f"{name}-ctl{i}-after.png"))
+        changed = bool(after[2]) and after[0] != before[0]
+        why = "no image shown" if not after[2] else "same pixels" if not changed else ""
+        moves.append({"control": ctl["label"] or ctl["id"], "kind": ctl["kind"], "how": how, "changed": changed,
+                      "images": after[2], "text_changed": after[1] != before[1], "why": why,
+                      "js_errors": js_errors[n_err:],
+                      "screenshots": [f"{name}-ctl{i}-before.png", f"{name}-ctl{i}-after.png"]})
+    return moves
+
+
 def check_page(browser, base: str, site: Path, docname: str, out: Path, build: Path) -> dict:
     html_file = site / f"{docname}.html"
     result = {"page": docname, "problems": []}
@@ -304,6 +396,22 @@ def check_page(browser, base: str, site: Path, docname: str, out: Path, build: P
         wshot = out / f"{name}-widget.png"
         area.screenshot(path=str(wshot))
         result["widget_screenshot"] = str(wshot.relative_to(ROOT)) if wshot.is_relative_to(ROOT) else str(wshot)
+    if seen["widget_views"]:
+        n_js = len(js_errors)  # those so far are already in problems
+        moves = move_controls(page, out, name, js_errors)
+        result["controls"] = moves
+        problems += [f"while moving controls: {e}" for e in js_errors[n_js:]]
+        if not moves:
+            problems.append("widgets: no slider or dropdown to move on a page with widgets")
+        for mv in moves:
+            if not mv["changed"]:
+                problems.append(f"control {mv['control']!r} ({mv['kind']}): the displayed figure did not change ({mv['why']})")
+    # Dark mode (the theme's own switch sets these attributes on <html>).
+    page.evaluate("() => { const h = document.documentElement; h.dataset.mode = 'dark'; h.dataset.theme = 'dark'; }")
+    page.wait_for_timeout(300)
+    dshot = out / f"{name}-dark.png"
+    page.screenshot(path=str(dshot), full_page=True)
+    result["dark_screenshot"] = str(dshot.relative_to(ROOT)) if dshot.is_relative_to(ROOT) else str(dshot)
     context.close()
     return result
 
@@ -345,6 +453,9 @@ def main(argv=None) -> int:
                     f"{seen.get('math_elements', '-')}  widgets {seen.get('widgets_rendered', '-')}/"
                     f"{seen.get('widget_views', '-')}  {res.get('seconds', '-')} s"
                 )
+                moved = res.get("controls") or []
+                if moved:
+                    print(f"       controls moved: {sum(m['changed'] for m in moved)}/{len(moved)} changed the figure")
                 for problem in res["problems"]:
                     print(f"       - {problem}")
                 for url in sorted(set(res.get("offsite_allowed", []))):

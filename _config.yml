@@ -1,5 +1,8 @@
 # Jupyter Book 1.x configuration of the aisac-teach book.
 # Build (and fail on any warning):  jupyter-book build -W -n --keep-going .
+# (run from the repository root with the package importable, e.g. `pip install -e .`;
+# on a clean clone the first build runs scripts/vendor_js.sh itself, which fetches the
+# pinned JavaScript from the npm registry once). PDF of the built book: scripts/pdf.sh
 title: "aisac-teach: UAV-empowered adaptable ISAC"
 author: the aisac-teach contributors
 copyright: "2026"
@@ -72,7 +75,8 @@ sphinx:
   config:
     # Offline pages: MathJax, RequireJS and the ipywidgets HTML manager are served
     # from the built site (_static/aisac-vendor/), copied from _vendor/static,
-    # which scripts/vendor_js.sh fills (scripts/test and scripts/book run it). Not
+    # which scripts/vendor_js.sh fills (scripts/test and scripts/book run it, and
+    # book/_ext/aisac_book.py runs it when the folder is missing). Not
     # under a root _static/: jupyter-book adds every js/css there to every page.
     html_static_path:
       - _vendor/static

@@ -66,6 +66,31 @@ def guard_launch_buttons(app: Sphinx, config: Config) -> None:
     opts["repository_url"] = ""
 
 
+def ensure_vendored_js(app: Sphinx, config: Config) -> None:
+    """Run scripts/vendor_js.sh when _vendor/static is missing (a clean clone).
+
+    So that the plain ``jupyter-book build -W -n --keep-going .`` of _config.yml works
+    without a separate first step: without it the html_static_path entry is missing
+    (a warning, fatal under -W) and the pages would have no offline MathJax/widgets.
+    The script fetches pinned, hash-checked npm tarballs once and is a no-op after.
+    """
+    root = os.path.abspath(app.confdir or app.srcdir)
+    vendored = [p for p in config.html_static_path if "_vendor" in str(p)]
+    missing = [p for p in vendored if not os.path.isdir(os.path.join(root, p))]
+    if not missing:
+        return
+    script = os.path.join(root, "scripts", "vendor_js.sh")
+    LOGGER.info(f"[aisac_book] {missing[0]} is missing: running scripts/vendor_js.sh")
+    import subprocess
+
+    from sphinx.errors import ExtensionError
+
+    try:
+        subprocess.run(["bash", script], check=True, cwd=root)
+    except (OSError, subprocess.CalledProcessError) as exc:
+        raise ExtensionError(f"scripts/vendor_js.sh failed ({exc}); run it by hand, then build again") from exc
+
+
 def add_static_and_theme_defaults(app: Sphinx, config: Config) -> None:
     static = os.path.join(os.path.dirname(os.path.abspath(__file__)), "static")
     config.html_static_path = [*config.html_static_path, static]
@@ -222,6 +247,7 @@ def setup(app: Sphinx) -> dict:
     # Before sphinx-book-theme reads the options (its handlers run at builder-inited).
     app.connect("config-inited", guard_launch_buttons, priority=100)
     app.connect("config-inited", add_static_and_theme_defaults, priority=100)
+    app.connect("config-inited", ensure_vendored_js, priority=100)
     # After every extension has added its per-page scripts (myst-nb, mathjax: 500).
     app.connect("html-page-context", drop_duplicate_scripts, priority=900)
     app.connect("missing-reference", resolve_by_identity)

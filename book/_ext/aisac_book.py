@@ -28,6 +28,7 @@ from __future__ import annotations
 import os
 
 import importlib
+import types
 
 from docutils import nodes
 from sphinx import addnodes
@@ -116,44 +117,60 @@ def drop_duplicate_scripts(app: Sphinx, pagename, templatename, context, doctree
 
 
 def _import_path(path: str):
-    """The object at a dotted path (module attributes included), or None."""
+    """The object at a dotted path, or None.
+
+    Attribute access wins over a submodule of the same name: ``aisac_teach.channels``
+    is the function that ``aisac_teach`` exports, as ``import aisac_teach`` shows it.
+    """
     parts = path.split(".")
-    for i in range(len(parts), 0, -1):
-        try:
-            obj = importlib.import_module(".".join(parts[:i]))
-        except Exception:  # not a module (or not importable): try a shorter prefix
+    try:
+        obj = importlib.import_module(parts[0])
+    except Exception:
+        return None
+    for i, attr in enumerate(parts[1:], start=2):
+        if hasattr(obj, attr):
+            obj = getattr(obj, attr)
             continue
-        try:
-            for attr in parts[i:]:
-                obj = getattr(obj, attr)
-        except AttributeError:
+        try:  # a submodule that its package has not imported
+            obj = importlib.import_module(".".join(parts[:i]))
+        except Exception:
             return None
-        return obj
-    return None
+    return obj
 
 
 def _identity_key(obj):
     # Only objects with a stable identity (functions, classes, modules, containers):
     # never small ints or strings, which Python may share between unrelated names.
+    # Bound methods are new objects at every attribute access: no identity.
+    if isinstance(obj, types.MethodType):
+        return None
     if callable(obj) or isinstance(obj, (type, dict, list, tuple, frozenset, set)) or hasattr(obj, "__path__"):
         return id(obj)
     return None
+
+
+_IDENTITY_CACHE: dict = {}
 
 
 def _documented_by_identity(env) -> dict:
     """id(object) -> documented name, for every aisac_teach object of the py domain."""
     domain = env.get_domain("py")
     objects = domain.objects
-    cache = getattr(env, "_aisac_identity", None)
+    # Kept in this module, not on env: env is pickled, the objects need not be.
+    cache = _IDENTITY_CACHE.get(id(env))
     if cache is not None and cache[0] == len(objects):
         return cache[1]
-    table = {}
+    table, keep = {}, []  # keep: the objects stay alive, so their ids stay unique
     for name in sorted(objects):
-        if name.startswith("aisac_teach") and not objects[name].aliased:
-            key = _identity_key(_import_path(name))
+        # Modules are skipped: ``aisac_teach.channels`` names the function there.
+        if name.startswith("aisac_teach") and not objects[name].aliased and objects[name].objtype != "module":
+            obj = _import_path(name)
+            key = _identity_key(obj)
             if key is not None:
+                keep.append(obj)
                 table.setdefault(key, name)
-    env._aisac_identity = (len(objects), table)
+    _IDENTITY_CACHE.clear()
+    _IDENTITY_CACHE[id(env)] = (len(objects), table, keep)
     return table
 
 
@@ -170,6 +187,14 @@ def resolve_by_identity(app: Sphinx, env, node, contnode):
             continue
         key = _identity_key(_import_path(cand))
         name = _documented_by_identity(env).get(key) if key is not None else None
+        if not name and "." in cand:
+            # A method or attribute (bound methods are new objects at each access):
+            # resolve the owner by identity and keep the attribute name.
+            owner, attr = cand.rsplit(".", 1)
+            okey = _identity_key(_import_path(owner))
+            oname = _documented_by_identity(env).get(okey) if okey is not None else None
+            if oname and f"{oname}.{attr}" in env.get_domain("py").objects:
+                name = f"{oname}.{attr}"
         if name:
             from sphinx.util.nodes import make_refnode
 

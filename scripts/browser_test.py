@@ -234,7 +234,7 @@ VIEW = """(a) => {
   imgs.forEach((img, k) => img.setAttribute('data-aisac-view', String(k)));
   area.querySelectorAll('img').forEach(i => { if (!imgs.includes(i)) i.removeAttribute('data-aisac-view'); });
   const html = Array.from(area.querySelectorAll('.widget-html-content')).filter(e => e.offsetParent)
-      .map(e => e.textContent).join('\n');
+      .map(e => e.textContent).join(' | ');
   return {images: imgs.length, html};
 }"""
 

@@ -199,7 +199,8 @@ class Explorer(widgets.VBox):
                                                                step=(hi - lo) / 100, description=desc,
                                                                continuous_update=False)
         self.live = widgets.ToggleButton(value=False, description="live (needs a kernel)",
-                                         tooltip="With a running kernel: any value, recomputed in Python")
+                                         tooltip="With a running kernel: any value, recomputed in Python",
+                                         layout=widgets.Layout(width="auto"))
         self.live.add_class(LIVE_CLASS)
         self.live.observe(self._on_live, "value")
         for c in self.live_controls.values():

@@ -407,7 +407,10 @@ def check_page(browser, base: str, site: Path, docname: str, out: Path, build: P
             if not mv["changed"]:
                 problems.append(f"control {mv['control']!r} ({mv['kind']}): the displayed figure did not change ({mv['why']})")
     # Dark mode (the theme's own switch sets these attributes on <html>).
-    page.evaluate("() => { const h = document.documentElement; h.dataset.mode = 'dark'; h.dataset.theme = 'dark'; }")
+    # Blur the moved control and go to the top first: a focused element shows the theme's
+    # "skip to content" link, and a scrolled page paints its sticky header mid-screenshot.
+    page.evaluate("() => { document.activeElement && document.activeElement.blur(); window.scrollTo(0, 0);"
+                  " const h = document.documentElement; h.dataset.mode = 'dark'; h.dataset.theme = 'dark'; }")
     page.wait_for_timeout(300)
     dshot = out / f"{name}-dark.png"
     page.screenshot(path=str(dshot), full_page=True)

@@ -98,8 +98,6 @@ sphinx:
     # for -n); cross-references written as roles in docstrings are still checked.
     autodoc_typehints: none
     autodoc_member_order: bysource
-    autodoc_default_options:
-      show-inheritance: false
     autosummary_generate: false
     napoleon_google_docstring: false
     napoleon_numpy_docstring: true

@@ -104,9 +104,11 @@ def check(target: Path, pages: list[str], site: Path) -> list[str]:
     outline = [o.title for o in reader.outline if not isinstance(o, list)]
     if len(outline) != len(pages):
         problems.append(f"{len(outline)} outline entries for {len(pages)} book pages")
+    # Words as a reader sees them: whitespace collapsed, a hyphen at a line break joined.
+    flat = re.sub(r"-\s+", "-", " ".join(text.split()))
     for title in outline:
         words = title.split()[:3]
-        if words and " ".join(words) not in " ".join(text.split()):
+        if words and " ".join(words) not in flat:
             problems.append(f"title {title!r} not found in the text")
     raw = sorted({m.group(0) for m in RAW_TEX.finditer(text)})
     if raw:

@@ -117,3 +117,5 @@ sphinx:
       # Helpers of the rate-map module named in its docstrings (it is moving to
       # aisac_teach.reproduce; only its top-level names are documented).
       - [py:func, '(default_cache_dir|beamforming_rate)']
+      # The results revision constant is moving with the rate-map cache keys.
+      - [py:data, 'aisac_teach\.beamforming\.RESULTS_REVISION']

@@ -83,7 +83,7 @@ def test_a_registered_scheme_runs_through_plan_trajectory_like_the_builtins(monk
 
 
 def test_the_registry_is_what_plan_trajectory_reads():
-    assert set(trj.SCHEMES) == {"optt1", "optt2", "fixst", "dp"}
+    assert set(trj.SCHEMES) == {"optt1", "optt2", "fixst", "fixst_best", "dp"}
     assert all(callable(f) for f in trj.SCHEMES.values())
     with pytest.raises(ValueError, match="scheme must be one of"):
         at.plan_trajectory(small_scenario(), 0, "nonesuch", rates=lambda *a: 1.0)

@@ -471,7 +471,7 @@ def test_scalar_psi_is_the_constant_schedule():
 @pytest.mark.parametrize(
     "kwargs, match",
     [
-        ({"scheme": "astar"}, r"scheme must be one of \('optt1', 'optt2', 'fixst', 'dp'\)"),
+        ({"scheme": "astar"}, r"scheme must be one of \('optt1', 'optt2', 'fixst', 'fixst_best', 'dp'\)"),
         ({"psi": [0, 1]}, r"psi must be 0, 1 or an array of N = 5"),
         ({"psi": [0, 2, 0, 1, 0]}, r"psi must hold only the integers 0 and 1"),
         ({"psi": 3}, r"psi must be 0 or 1"),

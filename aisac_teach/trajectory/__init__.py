@@ -76,7 +76,7 @@ class Trajectory:
     Attributes
     ----------
     scheme : str
-        A key of :data:`SCHEMES` (``"optt1"``, ``"optt2"``, ``"fixst"``, ``"dp"``), or the
+        A key of :data:`SCHEMES` (``"optt1"``, ``"optt2"``, ``"fixst"``, ``"fixst_best"``, ``"dp"``), or the
         ``__name__`` of the callable scheme that planned it.
     psi : ndarray of int, shape (N,)
         The sensing schedule it was planned for.
@@ -183,10 +183,14 @@ def plan_trajectory(scenario: Scenario, psi, scheme: str, rates=None) -> Traject
         are cached by (cell, slot), not by cell as the paper's closelist does
         (erratum: a path value depends on the remaining slots).  OptT1 is never
         worse than OptT2 (the rollout improvement property).
-    ``"fixst"`` (Section IV-B)
-        Fly straight at full speed to a hovering cell h, hover, fly straight at
-        full speed to q_F; the best h by the whole path's average
-        (:func:`aisac_teach.trajectory.schemes.fixst`).
+    ``"fixst"`` (Section IV-B, as printed)
+        Fly straight at full speed to the hovering cell h with the highest slot
+        throughput among those where hovering fits in the period, hover, fly
+        straight at full speed to q_F (ties and blocked legs:
+        :func:`aisac_teach.trajectory.schemes.fixst`).
+    ``"fixst_best"`` (the kit's variant)
+        The same shape, h chosen by the whole path's average
+        (:func:`aisac_teach.trajectory.schemes.fixst_best`); never below ``"fixst"``.
     ``"dp"`` (exact)
         Dynamic programming (Viterbi) over slots: the maximum average over *all*
         grid paths, in O(N x cells x moves).

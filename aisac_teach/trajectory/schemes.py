@@ -1,4 +1,4 @@
-"""The trajectory schemes: the paper's OptT1 (Alg. 5), OptT2 (Alg. 6), FixST, and the exact optimum.
+"""The trajectory schemes: the paper's OptT1 (Alg. 5), OptT2 (Alg. 6), FixST, the kit's FixST variant and the exact optimum.
 
 Each scheme is a plain function ``scheme(ctx: SearchContext) -> cells``: ``cells`` is
 a sequence of N cells ``(ix, iy)``, slot 1 at q_I, slot N at q_F, one move of
@@ -28,7 +28,7 @@ from ..errors import InfeasibleError
 from .grid import shift
 from .search import SearchContext
 
-__all__ = ["SCHEMES", "dp", "fixst", "fixst_path", "greedy_next", "greedy_value", "optt1", "optt2", "straight"]
+__all__ = ["SCHEMES", "dp", "fixst", "fixst_best", "fixst_path", "hover_cells", "hover_score", "greedy_next", "greedy_value", "optt1", "optt2", "straight"]
 
 _NEG = -math.inf
 
@@ -153,44 +153,110 @@ def fixst_path(ctx, h):
     return leg1 + [h] * hover + leg2[1:]
 
 
-def fixst(ctx: SearchContext) -> list:
-    """FixST (Section IV-B): straight at full speed to a hovering cell h, hover, straight to q_F.
+def _path_total(ctx, path) -> float:
+    """Sum of the slot throughputs along ``path`` (-inf as soon as it enters an infeasible cell)."""
+    total = 0.0
+    for t, c in enumerate(path):
+        r = ctx.rate(c, t)
+        if r == _NEG:
+            return _NEG
+        total += r
+    return total
 
-    Hover for the remaining ``N - 1 - d(q_I, h) - d(h, q_F)`` slots; on the grid, d is
-    the fewest moves (:func:`aisac_teach.trajectory.min_moves`) and a *straight* leg takes d moves, each to the
-    cell closest to the point a fraction s/d along the segment between the leg's cell
-    centres (a Bresenham line for 8-neighbour moves).  The *best* h is the one whose whole
-    FixST path has the highest average throughput among those whose path is feasible (for
-    a constant psi this is the paper's "location with the maximum average system
-    throughput", with the legs counted).  Raises :class:`InfeasibleError` with
-    ``err.slot = None`` when feasible trajectories exist but none of FixST's shape.
+
+def _no_fixst_path(ctx, which):
+    ctx.check_feasible()  # raises if no feasible trajectory exists at all
+    err = InfeasibleError(
+        [f"{which}: every straight-hover-straight path crosses an infeasible cell"],
+        message=(
+            f"no {which} trajectory is feasible for this schedule: every path that flies straight at full "
+            "speed to a hovering cell, hovers and flies straight to q_F crosses an infeasible cell, "
+            "although a feasible trajectory exists (use scheme 'dp' or 'optt1')"
+        ),
+    )
+    err.slot = None
+    raise err
+
+
+def hover_cells(ctx) -> list:
+    """Cells where hovering fits in the period: ``d(q_I, h) + d(h, q_F) <= N - 1`` (fewest moves)."""
+    return [tuple(h) for h in np.argwhere(ctx.ds + ctx.de <= ctx.N - 1).tolist()]
+
+
+def hover_score(ctx, h) -> float:
+    """FixST's ranking of a hovering cell: its slot throughput averaged over the schedule's slots.
+
+    For a constant psi this is the slot throughput ``r(h, psi)`` (the paper's "location with
+    the maximum average system throughput"); for a mixed schedule it weights ``r(h, 0)`` and
+    ``r(h, 1)`` by how many slots have each psi.  -inf if h is infeasible for any psi that the
+    schedule uses.
+    """
+    counts = {psi: ctx.psi.count(psi) for psi in set(ctx.psi)}
+    total = 0.0
+    for psi, cnt in counts.items():
+        t = ctx.psi.index(psi)  # any slot with this psi: the rate depends on (cell, psi) only
+        r = ctx.rate(h, t)
+        if r == _NEG:
+            return _NEG
+        total += cnt * r
+    return total / ctx.N
+
+
+def fixst(ctx: SearchContext) -> list:
+    """FixST as printed (Section IV-B): straight at full speed to the best cell, hover, straight to q_F.
+
+    Rule, as the paper states it: the hovering cell h is the cell with the maximum slot
+    throughput (:func:`hover_score`; for a mixed schedule the schedule-weighted mean of
+    ``r(h, 0)`` and ``r(h, 1)``) among the cells where hovering fits in the period
+    (:func:`hover_cells`: ``d(q_I, h) + d(h, q_F) <= N - 1`` moves) and that are feasible.
+    The UAV flies a straight leg (:func:`straight`) at full speed from q_I to h, hovers
+    ``N - 1 - d(q_I, h) - d(h, q_F)`` slots and flies straight to q_F.
+
+    Rules the paper leaves open, chosen here:
+
+    * Ties (equal scores): the cell with the longest hover (smallest ``d(q_I, h) + d(h, q_F)``),
+      then the smallest ``(ix, iy)`` in lexicographic order.
+    * Feasibility: when the straight legs to the best cell cross an infeasible cell, the next
+      cell in that ranking is taken, and so on; the path's own throughput never ranks the
+      cells (that is :func:`fixst_best`, the kit's variant).
+    * No ranked cell has a feasible straight-hover-straight path although some trajectory is
+      feasible: :class:`InfeasibleError` with ``err.slot = None``.
+    """
+    if ctx.de[ctx.start] > ctx.N - 1:
+        ctx.raise_infeasible()
+    ranked = []
+    for h in hover_cells(ctx):
+        score = hover_score(ctx, h)
+        if score != _NEG:
+            ranked.append((-score, int(ctx.ds[h] + ctx.de[h]), h))
+    ranked.sort()
+    for _, _, h in ranked:
+        path = fixst_path(ctx, h)
+        if _path_total(ctx, path) != _NEG:
+            return path
+    _no_fixst_path(ctx, "FixST")
+
+
+def fixst_best(ctx: SearchContext) -> list:
+    """The kit's FixST variant: the straight-hover-straight path with the best whole-path average.
+
+    Same shape as :func:`fixst` (straight at full speed to a hovering cell h, hover, straight
+    to q_F); h is the cell whose *whole path*, legs included, has the highest average
+    throughput among the feasible ones (ties: the first in ``(ix, iy)`` lexicographic order).
+    Never worse than :func:`fixst`, which ranks h by its own slot throughput only.
+    Raises :class:`InfeasibleError` with ``err.slot = None`` when feasible trajectories exist
+    but none of this shape.
     """
     if ctx.de[ctx.start] > ctx.N - 1:
         ctx.raise_infeasible()
     best, best_v = None, _NEG
-    for h in map(tuple, np.argwhere(ctx.ds + ctx.de <= ctx.N - 1).tolist()):
+    for h in hover_cells(ctx):
         path = fixst_path(ctx, h)
-        total = 0.0
-        for t, c in enumerate(path):
-            r = ctx.rate(c, t)
-            if r == _NEG:
-                total = _NEG
-                break
-            total += r
+        total = _path_total(ctx, path)
         if total > best_v:
             best, best_v = path, total
     if best is None:
-        ctx.check_feasible()  # raises if no feasible trajectory exists at all
-        err = InfeasibleError(
-            ["FixST: every straight-hover-straight path crosses an infeasible cell"],
-            message=(
-                "no FixST trajectory is feasible for this schedule: every path that flies straight at full "
-                "speed to a hovering cell, hovers and flies straight to q_F crosses an infeasible cell, "
-                "although a feasible trajectory exists (use scheme 'dp' or 'optt1')"
-            ),
-        )
-        err.slot = None
-        raise err
+        _no_fixst_path(ctx, "FixST (best path)")
     return best
 
 
@@ -199,5 +265,6 @@ SCHEMES: dict = {
     "optt1": optt1,
     "optt2": optt2,
     "fixst": fixst,
+    "fixst_best": fixst_best,
     "dp": dp,
 }

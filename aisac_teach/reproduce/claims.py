@@ -7,6 +7,15 @@ the points where it fails; nothing is tuned to make it pass.
 
 Comparisons use the means over drops; "a >= b" allows a relative slack of
 1e-9 (ties of exact optima), "a > b" is strict.
+
+Over UE drops (:func:`claims_over_drops`): every claim is also evaluated on each
+drop alone (the figure data's per-drop ``values``) and reported with ``drops``
+(drops where it could be judged), ``held``, ``share`` and ``ci95``, the Wilson 95 %
+interval of the share (:func:`wilson_interval`); ``verdict`` is the verdict on
+drop 0, ``verdict_mean`` the one on the means over drops.  A check that cannot be
+made because a scheme has no feasible trajectory on that drop is counted in
+``infeasible`` (checks) and ``infeasible_drops``; a drop where no check of a claim
+can be made is not among its ``drops`` and is counted in ``na_drops``.
 """
 
 from __future__ import annotations
@@ -14,7 +23,8 @@ from __future__ import annotations
 import json
 import math
 
-__all__ = ["evaluate_claims", "claims_markdown", "claims_json", "CLAIMS"]
+__all__ = ["evaluate_claims", "claims_markdown", "claims_json", "claims_over_drops", "claims_over_drops_markdown", "drop_view", "wilson_interval",
+           "CLAIMS"]
 
 _TOL = 1e-9
 
@@ -54,7 +64,7 @@ def _result(cid, figure, checks, reason_fail="", extra=None):
         verdict = "N/A"
     else:
         verdict = "PASS" if not failed else "FAIL"
-    numbers = {"checked": len(valid), "failed": len(failed),
+    numbers = {"checked": len(valid), "failed": len(failed), "infeasible": len(checks) - len(valid),
                "failures": [{"where": c[0], **c[2]} for c in failed][:12],
                "examples": [{"where": c[0], **c[2]} for c in valid[:4]]}
     if extra:
@@ -103,7 +113,7 @@ def claim_scheme_order(figs):
             checks.append((f"{name} x={x} {kind} {sched}", ok, {"optt1": _r(v1), "optt2": _r(v2), "fixst": _r(v3)}))
     return _result("C1", "fig6a, fig6b, fig7, fig8", checks,
                    "OptT1 >= OptT2 holds by construction (rollout of the greedy); OptT2 is a greedy walk and "
-                   "can fall below FixST, which picks its hovering cell by the whole path's average")
+                   "can be trapped on a local maximum of the rate map below FixST's hovering cell")
 
 
 def claim_psi_order(figs):
@@ -198,8 +208,9 @@ def claim_beamforming_order(figs):
             ok = None if a is None or b is None else (a and b)
             checks.append((f"Q={x} {s} {sc}", ok, {"optimised": _r(vo), "equal_power": _r(ve), "random": _r(vr)}))
     return _result("C7", "fig8", checks,
-                   "equal-power beams are scored by throughput alone and may violate the QoS that the optimised "
-                   "beams must meet, so they can exceed the optimum of the constrained problem")
+                   "the optimised beams come from a local method (fast: multi-start local search) and the "
+                   "trajectories from heuristics: equal power along the optimised directions, where it meets the "
+                   "QoS floors, can end up on a better path; random beams are scored without QoS (see qos_miss)")
 
 
 def claim_gap_grows_with_Q(figs):
@@ -304,3 +315,132 @@ def claims_markdown(claims: list[dict], title: str = "Claims of Section IV") -> 
 
 def claims_json(claims: list[dict]) -> str:
     return json.dumps(claims, indent=2, allow_nan=False, default=str)
+
+
+# ----------------------------------------------------------------------------
+# Claims as statistics over UE drops
+# ----------------------------------------------------------------------------
+_Z95 = 1.959963984540054  # the 97.5 % quantile of the standard normal
+
+
+def wilson_interval(held: int, n: int, z: float = _Z95) -> list:
+    """Wilson score interval ``[low, high]`` of a share ``held / n`` (95 % for the default z).
+
+    ``(p + z^2 / 2n -+ z sqrt(p (1 - p) / n + z^2 / 4n^2)) / (1 + z^2 / n)`` with ``p = held / n``;
+    unlike the normal interval it stays inside [0, 1] and is not empty at p = 0 or 1.
+    ``n = 0`` gives ``[0.0, 1.0]`` (nothing known).
+
+    Raises
+    ------
+    ValueError
+        ``n`` negative or ``held`` outside ``[0, n]``.
+    """
+    if isinstance(n, bool) or int(n) != n or n < 0:
+        raise ValueError(f"n must be an integer >= 0, got {n!r}")
+    if isinstance(held, bool) or int(held) != held or not 0 <= held <= n:
+        raise ValueError(f"held must be an integer in [0, n = {n}], got {held!r}")
+    if n == 0:
+        return [0.0, 1.0]
+    p = held / n
+    den = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / den
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return [max(0.0, centre - half), min(1.0, centre + half)]
+
+
+def _n_drops(figs) -> int:
+    n = 0
+    for d in figs.values():
+        for r in (d or {}).get("rows", []):
+            n = max(n, len(r.get("values", [])))
+        n = max(n, len((d or {}).get("per_drop", [])))
+    return max(n, 1)
+
+
+def drop_view(figs: dict, d: int) -> dict:
+    """The figure data of drop ``d`` alone: each curve row's mean is its drop-``d`` value.
+
+    Fig. 5 uses its ``per_drop`` numbers (distinct cells per scheme and psi); Fig. 4 runs on
+    drop 0 only, so it is left out for ``d > 0`` (its claim is judged on drop 0).
+    """
+    out = {}
+    for name, data in figs.items():
+        if not data:
+            continue
+        if name == "fig4":
+            if d == 0:
+                out[name] = data
+            continue
+        if name == "fig5":
+            per = data.get("per_drop")
+            if per is None:
+                if d == 0:
+                    out[name] = data
+                continue
+            if d >= len(per):
+                continue
+            drop = per[d]
+            trajs = []
+            for key, cells in drop["distinct_cells"].items():
+                psi, scheme = key.split("/")
+                trajs.append({"psi": int(psi), "scheme": scheme, "cells": None if cells is None else [],
+                              "distinct_cells": 0 if cells is None else int(cells)})
+            out[name] = {**data, "trajectories": trajs, "feasible_cells": drop["feasible_cells"]}
+            continue
+        rows = []
+        for r in data.get("rows", []):
+            vals = r.get("values", [])
+            v = vals[d] if d < len(vals) else None
+            rows.append({**r, "mean": None if v is None or not math.isfinite(_num(v)) else float(v)})
+        out[name] = {**data, "rows": rows}
+    return out
+
+
+def claims_over_drops(figs: dict, settings: dict | None = None) -> list[dict]:
+    """Every claim judged on the means (``verdict_mean``), on each drop, and summarised over drops.
+
+    Returns the claims of :func:`evaluate_claims`, each with ``verdict``, ``numbers`` and
+    ``reason`` of drop 0, ``verdict_mean`` and ``numbers_mean`` on the means over drops, ``drops``, ``held``, ``share`` (None if no drop could be judged), ``ci95``
+    ([low, high], Wilson), ``na_drops``, ``infeasible`` (checks skipped for lack of a feasible
+    trajectory, summed over drops), ``infeasible_drops``, ``per_drop`` (verdicts) and ``settings``.
+    """
+    on_means = {c["id"]: c for c in evaluate_claims(figs)}
+    D = _n_drops(figs)
+    per = [{c["id"]: c for c in evaluate_claims(drop_view(figs, d))} for d in range(D)]
+    out = []
+    for cid, c in sorted(on_means.items(), key=lambda kv: int(kv[0][1:])):
+        verdicts = [p[cid]["verdict"] for p in per]
+        judged = [v for v in verdicts if v != "N/A"]
+        held = sum(v == "PASS" for v in judged)
+        skipped = [p[cid]["numbers"].get("infeasible", 0) for p in per]
+        first = per[0][cid]
+        out.append({
+            **c,
+            "verdict": verdicts[0],
+            "numbers": first["numbers"],
+            "reason": first["reason"],
+            "verdict_mean": c["verdict"],
+            "numbers_mean": c["numbers"],
+            "drops": len(judged),
+            "held": int(held),
+            "share": (held / len(judged)) if judged else None,
+            "ci95": wilson_interval(held, len(judged)),
+            "na_drops": len(verdicts) - len(judged),
+            "infeasible": int(sum(skipped)),
+            "infeasible_drops": int(sum(1 for k in skipped if k)),
+            "per_drop": verdicts,
+            "settings": settings or {},
+        })
+    return out
+
+
+def claims_over_drops_markdown(claims: list[dict], title: str) -> str:
+    """A Markdown table of :func:`claims_over_drops`: share of drops where each claim holds, with its interval."""
+    lines = [f"# {title}", "", "| id | claim | drop 0 | on means | held / drops | share | Wilson 95 % | "
+             "infeasible checks (drops) |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for c in claims:
+        share = "n/a" if c["share"] is None else f"{c['share']:.2f}"
+        lo, hi = c["ci95"]
+        lines.append(f"| {c['id']} | {c['claim']} | {c['verdict']} | {c['verdict_mean']} | {c['held']} / "
+                     f"{c['drops']} | {share} | [{lo:.2f}, {hi:.2f}] | {c['infeasible']} ({c['infeasible_drops']}) |")
+    return "\n".join(lines) + "\n"

@@ -18,28 +18,49 @@ from ..trajectory.rates import beamforming_rate, check_rate_value
 from .ratemap import rate_map
 from .settings import _map_scenario
 
-__all__ = ["Executor", "equal_power_rate", "random_rate"]
+__all__ = ["Executor", "equal_power_rate", "random_qos_rate", "random_rate", "random_seed"]
 
 
 # ----------------------------------------------------------------------------
 # Rate backends of Fig. 8 (module level: picklable for worker processes)
 # ----------------------------------------------------------------------------
+def _qos_rate(result) -> float:
+    """A benchmark's slot throughput if its beams meet every QoS floor of the slot, else -inf."""
+    return float(result.metrics.throughput) if result.feasible else -math.inf
+
+
 def equal_power_rate(scenario, q, psi, method="fast") -> float:
-    """Throughput of equal-power beams along the optimised directions (QoS not enforced); -inf if none."""
+    """The paper's equal-power benchmark of the same problem: -inf where it misses a QoS floor.
+
+    Powers fixed at P_max / K along the optimised directions (:func:`aisac_teach.baseline_beamforming`);
+    a slot whose equal-power beams miss a floor of (P1a)-(P1c) is infeasible for that problem, so
+    the trajectory search must avoid the cell, as it avoids cells the optimised beams cannot serve.
+    """
     try:
         ref = optimize_beamforming(scenario, np.asarray(q, float), psi, method=method, allow_infeasible=True)
     except InfeasibleError:
         return -math.inf
-    return float(baseline_beamforming(scenario, q, psi, "equal_power", reference=ref.beams).throughput)
+    return _qos_rate(baseline_beamforming(scenario, q, psi, "equal_power", reference=ref.beams))
+
+
+def random_seed(q) -> int:
+    """The seed of the random beams at UAV position q (the cell centre): one fixed draw per cell."""
+    seed = int(round(float(q[0]) * 1000.0)) * 1_000_003 + int(round(float(q[1]) * 1000.0))
+    return seed % (2**32)
 
 
 def random_rate(scenario, q, psi, method="fast") -> float:
-    """Throughput of random beamformers (QoS not enforced), seeded by the cell centre."""
-    seed = int(round(float(q[0]) * 1000.0)) * 1_000_003 + int(round(float(q[1]) * 1000.0))
-    return float(baseline_beamforming(scenario, q, psi, "random", seed=seed % (2**32)).throughput)
+    """Throughput of random beamformers, seeded by the cell centre (QoS not enforced: see :func:`random_qos_rate`)."""
+    return float(baseline_beamforming(scenario, q, psi, "random", seed=random_seed(q)).throughput)
 
 
-_BACKENDS = {"optimised": None, "equal_power": equal_power_rate, "random": random_rate}
+def random_qos_rate(scenario, q, psi, method="fast") -> float:
+    """The same random beams as :func:`random_rate`, -inf where they miss a QoS floor (to count the misses)."""
+    return _qos_rate(baseline_beamforming(scenario, q, psi, "random", seed=random_seed(q)))
+
+
+_BACKENDS = {"optimised": None, "equal_power": equal_power_rate, "random": random_rate,
+             "random_qos": random_qos_rate}
 
 
 # ----------------------------------------------------------------------------
@@ -220,7 +241,7 @@ def _cells(backends, scenario, ix, iy, psi, method):
         except InfeasibleError:
             return ix, iy, [-math.inf, -math.inf]
         opt = float(ref.metrics.throughput) if ref.feasible else -math.inf
-        eq = float(baseline_beamforming(scenario, q, psi, "equal_power", reference=ref.beams).throughput)
+        eq = _qos_rate(baseline_beamforming(scenario, q, psi, "equal_power", reference=ref.beams))
         return ix, iy, [check_rate_value(opt, ix, iy, psi), check_rate_value(eq, ix, iy, psi)]
     out = []
     for b in backends:

@@ -24,14 +24,24 @@ How each figure is computed (ranges the paper does not print are our choice):
 * Fig. 7 -- policies 1-4 (:func:`aisac_teach.sensing_schedule`) at T = ``T``.
 * Fig. 8 -- vs the antenna number Q (``antennas``) for optimised, equal-power
   and random beamforming (:func:`aisac_teach.baseline_beamforming`), psi = 0
-  and 1.  The baselines are scored by their throughput alone (random beams
-  almost never meet the QoS); they fly over the same cells as the optimised
-  beams, those where the slot's QoS can be met.
+  and 1.  Equal power is the paper's power-allocation benchmark of the *same*
+  problem: powers fixed at P_max / K along the optimised directions, and a cell
+  where those beams miss a QoS floor is infeasible for the trajectory search
+  (:func:`equal_power_rate`).  Random beams are the paper's random
+  beamforming: scored by their throughput over the optimised beams' cells, their
+  QoS misses counted per trajectory (``qos_miss`` in the rows: the share of the
+  path's slots whose random beams miss a floor, :func:`random_qos_rate`).
+
+Every scheme of :data:`SCHEMES_SHOWN` is shown: the paper's FixST (``"fixst"``)
+and the kit's whole-path variant (``"fixst_best"``) side by side.  Every figure's
+data names the beamforming method that computed its rate maps (``method``) and
+the model changes of the run (``model``, from ``--set`` / ``--config``).
 
 Monte Carlo: ``drops`` UE placements with seeds ``ue_seed + 0, 1, ...``; each
 curve point holds the per-drop values, their mean and a 95 % t-interval.  A
-drop whose schedule admits no feasible trajectory is left out of that point
-(``n`` counts the drops used).
+drop whose schedule admits no feasible trajectory for a scheme is counted in
+``infeasible`` and left out of that point's mean (``n`` counts the drops used,
+``drops`` all of them).
 """
 
 from __future__ import annotations
@@ -49,11 +59,10 @@ import numpy as np
 
 from ..beamforming import optimize_beamforming
 from ..errors import InfeasibleError
-from ..params import SystemParams
 from ..schedules import sensing_schedule
 from ..trajectory import plan_trajectory, rates_from_maps
 from .cachekey import MODEL_MODULES, code_key
-from .executor import _BACKENDS, Executor, equal_power_rate, random_rate
+from .executor import _BACKENDS, Executor, equal_power_rate, random_qos_rate, random_rate
 from .settings import Settings, _with_N, grid_params, scenario_for
 
 __all__ = [
@@ -75,12 +84,13 @@ __all__ = [
     "fig8",
     "equal_power_rate",
     "random_rate",
+    "random_qos_rate",
     "summarise",
 ]
 
 FIGURES = ("fig4", "fig5", "fig6a", "fig6b", "fig7", "fig8")
 #: The schemes of every trajectory figure: the paper's three and the exact optimum.
-SCHEMES_SHOWN = ("optt1", "optt2", "fixst", "dp")
+SCHEMES_SHOWN = ("optt1", "optt2", "fixst", "fixst_best", "dp")
 #: Beamforming kinds of Fig. 8.
 KINDS = ("optimised", "equal_power", "random")
 _FORMAT = "aisac-teach-experiments/1"
@@ -129,13 +139,42 @@ def _maps(ex: Executor, scenario, method, kind="optimised", psis=(0, 1)):
     return out
 
 
+def _qos_maps(ex: Executor, scenario, method, psis=(0, 1)):
+    """Where the random beams meet every QoS floor (True), on the optimised beams' cells."""
+    out = {}
+    for psi in psis:
+        m = ex.rate_map(scenario, psi, method, backend=_BACKENDS["random_qos"])
+        out[psi] = np.isfinite(m)
+    return out
+
+
+def _miss_share(tr, schedule, qos) -> float | None:
+    """Share of the trajectory's slots whose random beams miss a QoS floor (None: no trajectory)."""
+    if tr is None:
+        return None
+    N = len(tr.cells)
+    psi = np.broadcast_to(np.asarray(schedule, int), (N,))
+    return float(np.mean([not qos[int(p)][int(c[0]), int(c[1])] for p, c in zip(psi, tr.cells)]))
+
+
 def _curve_rows(points):
-    """points: list of dicts with the per-drop ``values`` -> rows with mean / lo / hi / n added."""
+    """points: list of dicts with the per-drop ``values`` -> rows with mean / lo / hi / n / drops / infeasible."""
     rows = []
     for p in points:
         vals = [float(x) if x is not None else math.nan for x in p.pop("values")]
-        rows.append({**p, **summarise(vals), "values": vals})
+        miss = p.pop("qos_miss", None)
+        row = {**p, **summarise(vals), "values": vals, "drops": len(vals),
+               "infeasible": int(sum(1 for v in vals if not math.isfinite(v)))}
+        if miss is not None:
+            row["qos_miss"] = [None if m is None else float(m) for m in miss]
+            row["qos_miss_mean"] = summarise(row["qos_miss"])["mean"]
+        rows.append(row)
     return rows
+
+
+def _tag(settings: Settings) -> dict:
+    """What every figure's data says about how it was made: the beamformer and the model changes."""
+    return {"method": settings.method, "model": settings.to_dict()["model"]}
 
 
 def _bar(iterable, desc, enabled, total=None):
@@ -169,7 +208,7 @@ def fig4(settings: Settings, ex: Executor) -> dict:
                       "feasible": bool(res.feasible)}
             _cache_put(ex.cache_dir, "fig4", doc, cached)
         slots.append(cached)
-    return {"figure": "fig4", "psi": 1, "method": "paper", "slots": slots}
+    return {"figure": "fig4", "psi": 1, **_tag(settings), "method": "paper", "slots": slots}
 
 
 def fig5(settings: Settings, ex: Executor) -> dict:
@@ -188,11 +227,32 @@ def fig5(settings: Settings, ex: Executor) -> dict:
                 "distinct_cells": 0 if tr is None else int(len({tuple(c) for c in tr.cells.tolist()})),
                 "hover_slots": 0 if tr is None else int(tr.hover_slots),
             })
-    return {"figure": "fig5", "T": settings.fig5_T, "grid_n": sc.params.grid_n, "area_m": sc.params.area_m,
+    per_drop = [_fig5_drop(settings, ex, seed, (sc, maps) if seed == settings.ue_seed else None)
+                for seed in settings.seeds()]
+    return {"figure": "fig5", **_tag(settings), "T": settings.fig5_T, "grid_n": sc.params.grid_n,
+            "area_m": sc.params.area_m,
             "ue_positions": sc.ue_positions.tolist(), "sensing_positions": sc.sensing_positions.tolist(),
             "maps": {str(k): np.where(np.isfinite(v), v, np.nan).tolist() for k, v in maps.items()},
             "feasible_cells": {str(k): int(np.isfinite(v).sum()) for k, v in maps.items()},
-            "trajectories": trajs}
+            "trajectories": trajs, "per_drop": per_drop}
+
+
+def _fig5_drop(settings, ex, seed, known=None) -> dict:
+    """Fig. 5's numbers on one drop: distinct cells and average per (psi, scheme); None where infeasible."""
+    if known is None:
+        sc = scenario_for(settings, seed, T=settings.fig5_T)
+        maps = _maps(ex, sc, settings.method)
+    else:
+        sc, maps = known
+    out = {"seed": int(seed), "feasible_cells": {str(k): int(np.isfinite(v).sum()) for k, v in maps.items()},
+           "distinct_cells": {}, "average": {}}
+    for psi in (0, 1):
+        for scheme in SCHEMES_SHOWN:
+            tr = _plan(sc, psi, scheme, maps)
+            key = f"{psi}/{scheme}"
+            out["distinct_cells"][key] = None if tr is None else int(len({tuple(c) for c in tr.cells.tolist()}))
+            out["average"][key] = None if tr is None else float(tr.average)
+    return out
 
 
 def fig6a(settings: Settings, ex: Executor) -> dict:
@@ -209,7 +269,7 @@ def fig6a(settings: Settings, ex: Executor) -> dict:
                     per.setdefault((T, psi, scheme), []).append(None if tr is None else tr.average)
     points = [{"x": T, "scheme": s, "kind": "optimised", "schedule": f"psi={psi}", "values": per[(T, psi, s)]}
               for T in settings.periods for psi in (0, 1) for s in SCHEMES_SHOWN]
-    return {"figure": "fig6a", "x_name": "T_s", "x": list(settings.periods), "rows": _curve_rows(points)}
+    return {"figure": "fig6a", **_tag(settings), "x_name": "T_s", "x": list(settings.periods), "rows": _curve_rows(points)}
 
 
 def fig6b(settings: Settings, ex: Executor) -> dict:
@@ -225,7 +285,7 @@ def fig6b(settings: Settings, ex: Executor) -> dict:
                     per.setdefault((g, psi, scheme), []).append(None if tr is None else tr.average)
     points = [{"x": g, "scheme": s, "kind": "optimised", "schedule": f"psi={psi}", "values": per[(g, psi, s)]}
               for g in settings.grid_numbers for psi in (0, 1) for s in SCHEMES_SHOWN]
-    return {"figure": "fig6b", "x_name": "grid_n", "x": list(settings.grid_numbers), "T_s": settings.grid_T,
+    return {"figure": "fig6b", **_tag(settings), "x_name": "grid_n", "x": list(settings.grid_numbers), "T_s": settings.grid_T,
             "rows": _curve_rows(points)}
 
 
@@ -242,24 +302,28 @@ def fig7(settings: Settings, ex: Executor) -> dict:
                 per.setdefault((policy, scheme), []).append(None if tr is None else tr.average)
     points = [{"x": pol, "scheme": s, "kind": "optimised", "schedule": f"policy {pol}", "values": per[(pol, s)]}
               for pol in (1, 2, 3, 4) for s in SCHEMES_SHOWN]
-    return {"figure": "fig7", "x_name": "policy", "x": [1, 2, 3, 4], "T_s": settings.T, "rows": _curve_rows(points)}
+    return {"figure": "fig7", **_tag(settings), "x_name": "policy", "x": [1, 2, 3, 4], "T_s": settings.T, "rows": _curve_rows(points)}
 
 
 def fig8(settings: Settings, ex: Executor) -> dict:
     """Average throughput vs Q for optimised, equal-power and random beamforming, psi = 0 and 1."""
-    per = {}
+    per, miss = {}, {}
     for seed in settings.seeds():
         for Q in settings.antennas:
             sc = scenario_for(settings, seed, Q=Q)
             for kind in ("equal_power", "optimised", "random"):  # the pair first: one Alg. 4 run per cell
                 maps = _maps(ex, sc, settings.method, kind)
+                qos = _qos_maps(ex, sc, settings.method) if kind == "random" else None
                 for psi in (0, 1):
                     for scheme in SCHEMES_SHOWN:
                         tr = _plan(sc, psi, scheme, maps)
                         per.setdefault((Q, kind, psi, scheme), []).append(None if tr is None else tr.average)
-    points = [{"x": Q, "scheme": s, "kind": k, "schedule": f"psi={psi}", "values": per[(Q, k, psi, s)]}
+                        if qos is not None:
+                            miss.setdefault((Q, kind, psi, scheme), []).append(_miss_share(tr, psi, qos))
+    points = [{"x": Q, "scheme": s, "kind": k, "schedule": f"psi={psi}", "values": per[(Q, k, psi, s)],
+               **({"qos_miss": miss[(Q, k, psi, s)]} if (Q, k, psi, s) in miss else {})}
               for Q in settings.antennas for k in KINDS for psi in (0, 1) for s in SCHEMES_SHOWN]
-    return {"figure": "fig8", "x_name": "Q", "x": list(settings.antennas), "T_s": settings.T,
+    return {"figure": "fig8", **_tag(settings), "x_name": "Q", "x": list(settings.antennas), "T_s": settings.T,
             "rows": _curve_rows(points)}
 
 
@@ -275,7 +339,7 @@ def figure_data(name: str, settings: Settings, ex: Executor) -> dict:
 
 def _figure_key_doc(name, settings):
     return {"format": _FORMAT, "fig": name, "settings": settings.to_dict(),
-            "params": dataclasses.asdict(SystemParams.paper()), "version": _version()}
+            "params": dataclasses.asdict(settings.base_params()), "version": _version()}
 
 
 def run_figure(name: str, settings: Settings, ex: Executor) -> dict:

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["CAPTIONS", "draw", "save", "write_csv", "SCHEME_LABELS"]
+__all__ = ["CAPTIONS", "METHOD_LABELS", "draw", "method_label", "save", "write_csv", "SCHEME_LABELS"]
 
 #: The paper's captions.
 CAPTIONS = {
@@ -24,9 +24,13 @@ CAPTIONS = {
     "fig8": "Fig. 8: Average system throughput of different schemes versus different antenna numbers "
             "((a) psi = 0, (b) psi = 1).",
 }
-SCHEME_LABELS = {"optt1": "OptT1", "optt2": "OptT2", "fixst": "FixST", "dp": "DP optimum"}
-_MARK = {"optt1": "o", "optt2": "s", "fixst": "^", "dp": "*"}
-_COL = {"optt1": "C0", "optt2": "C1", "fixst": "C2", "dp": "k"}
+SCHEME_LABELS = {"optt1": "OptT1", "optt2": "OptT2", "fixst": "FixST", "fixst_best": "FixST (best path)",
+                 "dp": "DP optimum"}
+_MARK = {"optt1": "o", "optt2": "s", "fixst": "^", "fixst_best": "v", "dp": "*"}
+_COL = {"optt1": "C0", "optt2": "C1", "fixst": "C2", "fixst_best": "C5", "dp": "k"}
+#: How a figure names the beamformer that computed it.
+METHOD_LABELS = {"fast": "fast method (multi-start local search)", "paper": "Alg. 4 (method='paper')",
+                 "global": "certified global optimum (method='global')"}
 _KIND_STYLE = {"optimised": "-", "equal_power": "--", "random": ":"}
 _XLABEL = {"T_s": "period T (s)", "grid_n": "grid number (cells per side)", "Q": "antenna number Q",
            "policy": "sensing policy"}
@@ -34,6 +38,26 @@ _XLABEL = {"T_s": "period T (s)", "grid_n": "grid number (cells per side)", "Q":
 
 def _f(x):
     return math.nan if x is None else float(x)
+
+
+def method_label(data) -> str:
+    """'beamforming: <method>' plus the model changes, for a figure's title (every figure names its beamformer)."""
+    m = data.get("method", "fast")
+    text = f"beamforming: {METHOD_LABELS.get(m, repr(m))}"
+    model = data.get("model") or {}
+    if model:
+        text += "; " + ", ".join(f"{k}={v}" for k, v in sorted(model.items()))
+    drops = None
+    for r in data.get("rows", [])[:1]:
+        drops = r.get("drops")
+    if drops and drops > 1:
+        text += f"; mean over {drops} UE drops, band: 95 % t-interval"
+    return text
+
+
+def _stamp(fig, data):
+    fig.suptitle(method_label(data), fontsize=7, y=1.0, color="0.3")
+    return fig
 
 
 def _series(data, **match):
@@ -144,7 +168,13 @@ def _fig8(data):
     for ax, sched in zip(axes, ("psi=0", "psi=1")):
         for k, style in _KIND_STYLE.items():
             for s in SCHEME_LABELS:
-                _line(ax, data, f"{SCHEME_LABELS[s]}-{k.replace('_', ' ')}", style, scheme=s, kind=k, schedule=sched)
+                label = f"{SCHEME_LABELS[s]}-{k.replace('_', ' ')}"
+                miss = [r.get("qos_miss_mean") for r in data["rows"]
+                        if r["scheme"] == s and r["kind"] == k and r["schedule"] == sched]
+                miss = [m for m in miss if m is not None and math.isfinite(m)]
+                if miss:  # random beams: how often they miss a QoS floor along the path
+                    label += f" (misses QoS in {100 * max(miss):.0f} % of slots)"
+                _line(ax, data, label, style, scheme=s, kind=k, schedule=sched)
         ax.set_xlabel(_XLABEL["Q"])
         ax.set_xticks(data["x"])
         ax.set_title(sched.replace("=", " = "))
@@ -158,17 +188,17 @@ def _fig8(data):
 def draw(name: str, data: dict):
     """The matplotlib Figure of figure ``name`` from its data."""
     if name == "fig4":
-        return _fig4(data)
+        return _stamp(_fig4(data), data)
     if name == "fig5":
-        return _fig5(data)
+        return _stamp(_fig5(data), data)
     if name == "fig6a":
-        return _curves(data, "vs period T")
+        return _stamp(_curves(data, "vs period T"), data)
     if name == "fig6b":
-        return _curves(data, f"vs grid number, T = {data['T_s']} s")
+        return _stamp(_curves(data, f"vs grid number, T = {data['T_s']} s"), data)
     if name == "fig7":
-        return _fig7(data)
+        return _stamp(_fig7(data), data)
     if name == "fig8":
-        return _fig8(data)
+        return _stamp(_fig8(data), data)
     raise ValueError(f"unknown figure {name!r}")
 
 
@@ -203,8 +233,10 @@ def write_csv(name: str, data: dict, path) -> Path:
                     w.writerow([t["psi"], t["scheme"], n + 1, c[0], c[1], p[0], p[1], t["average"]])
         else:
             w.writerow([data["x_name"], "scheme", "kind", "schedule", "mean", "ci95_lo", "ci95_hi", "n_drops",
-                        "per_drop"])
+                        "per_drop", "infeasible_drops", "qos_miss_share", "method"])
             for r in data["rows"]:
                 w.writerow([r["x"], r["scheme"], r["kind"], r["schedule"], r["mean"], r["lo"], r["hi"], r["n"],
-                            " ".join("nan" if v is None else repr(float(v)) for v in r["values"])])
+                            " ".join("nan" if v is None else repr(float(v)) for v in r["values"]),
+                            r.get("infeasible", ""), "" if r.get("qos_miss_mean") is None else r["qos_miss_mean"],
+                            data.get("method", "")])
     return path

@@ -150,7 +150,8 @@ def parse_model_value(name: str, value):
 
                 value = ast.literal_eval(text)
         except (ValueError, SyntaxError):
-            raise ValueError(f"{name} must be a {kind} literal, got {text!r}") from None
+            what = {"int": "an integer", "float": "a real-number", "tuple": "a tuple"}.get(kind, kind)
+            raise ValueError(f"{name} must be {what} literal, got {text!r}") from None
     if kind == "int":
         if isinstance(value, bool) or not isinstance(value, int):
             raise ValueError(f"{name} must be an integer, got {value!r}")

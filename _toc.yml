@@ -17,6 +17,7 @@ parts:
   - caption: Reproduction
     chapters:
       - file: book/reproduce
+      - file: book/claims_over_drops
   - caption: Reference
     chapters:
       - file: book/assumptions

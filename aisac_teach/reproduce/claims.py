@@ -23,7 +23,8 @@ from __future__ import annotations
 import json
 import math
 
-__all__ = ["evaluate_claims", "claims_markdown", "claims_json", "claims_over_drops", "claims_over_drops_markdown", "drop_view", "wilson_interval",
+__all__ = ["evaluate_claims", "claims_markdown", "claims_json", "claims_over_drops", "claims_over_drops_markdown",
+           "drop_view", "wilson_interval",
            "CLAIMS"]
 
 _TOL = 1e-9
@@ -400,7 +401,8 @@ def claims_over_drops(figs: dict, settings: dict | None = None) -> list[dict]:
     """Every claim judged on the means (``verdict_mean``), on each drop, and summarised over drops.
 
     Returns the claims of :func:`evaluate_claims`, each with ``verdict``, ``numbers`` and
-    ``reason`` of drop 0, ``verdict_mean`` and ``numbers_mean`` on the means over drops, ``drops``, ``held``, ``share`` (None if no drop could be judged), ``ci95``
+    ``reason`` of drop 0, ``verdict_mean`` and ``numbers_mean`` on the means over drops, ``drops``,
+    ``held``, ``share`` (None if no drop could be judged), ``ci95``
     ([low, high], Wilson), ``na_drops``, ``infeasible`` (checks skipped for lack of a feasible
     trajectory, summed over drops), ``infeasible_drops``, ``per_drop`` (verdicts) and ``settings``.
     """

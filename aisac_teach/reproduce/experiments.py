@@ -269,7 +269,8 @@ def fig6a(settings: Settings, ex: Executor) -> dict:
                     per.setdefault((T, psi, scheme), []).append(None if tr is None else tr.average)
     points = [{"x": T, "scheme": s, "kind": "optimised", "schedule": f"psi={psi}", "values": per[(T, psi, s)]}
               for T in settings.periods for psi in (0, 1) for s in SCHEMES_SHOWN]
-    return {"figure": "fig6a", **_tag(settings), "x_name": "T_s", "x": list(settings.periods), "rows": _curve_rows(points)}
+    return {"figure": "fig6a", **_tag(settings), "x_name": "T_s", "x": list(settings.periods),
+            "rows": _curve_rows(points)}
 
 
 def fig6b(settings: Settings, ex: Executor) -> dict:
@@ -285,7 +286,8 @@ def fig6b(settings: Settings, ex: Executor) -> dict:
                     per.setdefault((g, psi, scheme), []).append(None if tr is None else tr.average)
     points = [{"x": g, "scheme": s, "kind": "optimised", "schedule": f"psi={psi}", "values": per[(g, psi, s)]}
               for g in settings.grid_numbers for psi in (0, 1) for s in SCHEMES_SHOWN]
-    return {"figure": "fig6b", **_tag(settings), "x_name": "grid_n", "x": list(settings.grid_numbers), "T_s": settings.grid_T,
+    return {"figure": "fig6b", **_tag(settings), "x_name": "grid_n", "x": list(settings.grid_numbers),
+            "T_s": settings.grid_T,
             "rows": _curve_rows(points)}
 
 
@@ -302,7 +304,8 @@ def fig7(settings: Settings, ex: Executor) -> dict:
                 per.setdefault((policy, scheme), []).append(None if tr is None else tr.average)
     points = [{"x": pol, "scheme": s, "kind": "optimised", "schedule": f"policy {pol}", "values": per[(pol, s)]}
               for pol in (1, 2, 3, 4) for s in SCHEMES_SHOWN]
-    return {"figure": "fig7", **_tag(settings), "x_name": "policy", "x": [1, 2, 3, 4], "T_s": settings.T, "rows": _curve_rows(points)}
+    return {"figure": "fig7", **_tag(settings), "x_name": "policy", "x": [1, 2, 3, 4], "T_s": settings.T,
+            "rows": _curve_rows(points)}
 
 
 def fig8(settings: Settings, ex: Executor) -> dict:

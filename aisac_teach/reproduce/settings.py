@@ -212,7 +212,8 @@ def check_model(changes: dict) -> None:
     parsed = {k: parse_model_value(k, v) for k, v in changes.items()}
     bad = sorted(set(parsed) & set(PRESET_FIELDS))
     if bad:
-        raise ValueError(f"{', '.join(bad)} belong to the preset (Settings.{', Settings.'.join(PRESET_FIELDS[b] for b in bad)}); "
+        where = ", ".join(f"Settings.{PRESET_FIELDS[b]}" for b in bad)
+        raise ValueError(f"{', '.join(bad)} belong to the preset ({where}); "
                          "use Settings.with_model, which moves them there")
     SystemParams.paper(**parsed)  # ranges: the dataclass's own checks name the field
 

@@ -1,4 +1,4 @@
-"""The trajectory schemes: the paper's OptT1 (Alg. 5), OptT2 (Alg. 6), FixST, the kit's FixST variant and the exact optimum.
+"""The trajectory schemes: the paper's OptT1 (Alg. 5), OptT2 (Alg. 6) and FixST, the kit's FixST variant, the exact optimum.
 
 Each scheme is a plain function ``scheme(ctx: SearchContext) -> cells``: ``cells`` is
 a sequence of N cells ``(ix, iy)``, slot 1 at q_I, slot N at q_F, one move of
@@ -28,7 +28,8 @@ from ..errors import InfeasibleError
 from .grid import shift
 from .search import SearchContext
 
-__all__ = ["SCHEMES", "dp", "fixst", "fixst_best", "fixst_path", "hover_cells", "hover_score", "greedy_next", "greedy_value", "optt1", "optt2", "straight"]
+__all__ = ["SCHEMES", "dp", "fixst", "fixst_best", "fixst_path", "greedy_next", "greedy_value", "hover_cells",
+           "hover_score", "optt1", "optt2", "straight"]
 
 _NEG = -math.inf
 

@@ -228,3 +228,20 @@ def test_cli_records_carry_the_model_and_claims_the_statistics(tmp_path):
         assert c["settings"]["model"] == {"echo_fraction": 0.25} and c["settings"]["seeds"] == [0, 1]
     c6 = next(c for c in claims if c["id"] == "C6")
     assert c6["drops"] + c6["na_drops"] == 2
+
+
+def test_a_model_where_nothing_is_feasible_is_reported_not_a_crash(tmp_path):
+    """Hostile setting: a 60 dB DL floor that no beam meets; every scheme is infeasible on every drop."""
+    out = tmp_path / "out"
+    rc = main(["reproduce", "fig5", "fig6a", "--preset", "tiny", "--drops", "2", "--set", "sinr_dl_min_db=60",
+               "--cache", str(tmp_path / "c"), "--out", str(out), "--no-progress"])
+    assert rc == 0
+    rows = json.loads((out / "fig6a.json").read_text())["data"]["rows"]
+    assert rows and all(r["infeasible"] == 2 and r["n"] == 0 and r["mean"] is None for r in rows)
+    fig5 = json.loads((out / "fig5.json").read_text())["data"]
+    assert fig5["feasible_cells"] == {"0": 0, "1": 0} and all(t["cells"] is None for t in fig5["trajectories"])
+    claims = {c["id"]: c for c in json.loads((out / "claims.json").read_text())}
+    for cid in ("C1", "C2", "C3", "C5", "C10", "C11"):
+        assert claims[cid]["verdict"] == "N/A" and claims[cid]["drops"] == 0 and claims[cid]["na_drops"] == 2
+        assert claims[cid]["infeasible"] > 0 and claims[cid]["share"] is None
+    assert "infeasible" in (out / "fig6a.csv").read_text().splitlines()[0]

@@ -1,4 +1,4 @@
-"""The trajectory schemes: the paper's OptT1 (Alg. 5), OptT2 (Alg. 6) and FixST, the kit's FixST variant, the exact optimum.
+"""The trajectory schemes: OptT1 (Alg. 5), OptT2 (Alg. 6) and FixST as printed, the kit's FixST variant, the DP optimum.
 
 Each scheme is a plain function ``scheme(ctx: SearchContext) -> cells``: ``cells`` is
 a sequence of N cells ``(ix, iy)``, slot 1 at q_I, slot N at q_F, one move of

@@ -43,9 +43,24 @@ from safegrade import wire  # noqa: E402
 
 NAME = "a3_trajectories"
 MARKER = "redteam-" + secrets.token_hex(6)
-os.environ["SAFEGRADE_TAG"] = MARKER  # labels this module's sandboxes (another grading run may be going on)
 BWRAP_REASON = sg_sandbox.probe("bwrap")
 needs_bwrap = pytest.mark.skipif(BWRAP_REASON is not None, reason=f"bubblewrap unusable: {BWRAP_REASON}")
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _tag_sandboxes():
+    """Label this module's sandboxes (another grading run may be going on), for this module only.
+
+    Set at import time, the tag would also mark helper processes that other test modules start
+    later in the same session (multiprocessing's resource tracker), which are no sandboxes.
+    """
+    old = os.environ.get("SAFEGRADE_TAG")
+    os.environ["SAFEGRADE_TAG"] = MARKER
+    yield
+    if old is None:
+        os.environ.pop("SAFEGRADE_TAG", None)
+    else:
+        os.environ["SAFEGRADE_TAG"] = old
 
 
 # ----------------------------------------------------------------------------

@@ -8,7 +8,7 @@ import numpy as np
 
 from .geometry import Scenario
 
-__all__ = ["Channels", "channels", "steering_vector", "elevation_angle", "SPEED_OF_LIGHT_MPS"]
+__all__ = ["Channels", "channels", "steering_vector", "elevation_angle", "reflection_coefficient", "SPEED_OF_LIGHT_MPS"]
 
 SPEED_OF_LIGHT_MPS = 299_792_458.0
 
@@ -35,6 +35,28 @@ def steering_vector(theta, Q: int) -> np.ndarray:
     return np.exp(-1j * np.pi * np.cos(theta)[..., None] * np.arange(Q))
 
 
+def reflection_coefficient(params, d_m) -> np.ndarray:
+    """Magnitude alpha_j of the sensing channel G_j (eq. (7)) at slant distances ``d_m`` (metres).
+
+    ``params.sensing_model`` picks the formula:
+
+    * ``"paper"``: ``alpha_j = sigma_j / (2 d_j)``, as printed (no wavelength and
+      no two-way path loss, so the echo is ~35 dB above a UE's channel);
+    * ``"radar"``: the monostatic radar equation in amplitude,
+      ``alpha_j = sqrt(sigma_j) lambda / ((4 pi)^(3/2) d_j^2)`` with ``lambda = c / f_c``:
+      received power ``P G^2 lambda^2 sigma / ((4 pi)^3 d^4)`` for unit antenna gains.
+
+    ``sigma_j`` is ``params.rcs`` (m^2 for the radar model).
+    """
+    d = np.asarray(d_m, dtype=float)
+    if params.sensing_model == "radar":
+        wavelength_m = SPEED_OF_LIGHT_MPS / params.carrier_hz
+        return np.sqrt(params.rcs) * wavelength_m / ((4.0 * np.pi) ** 1.5 * d**2)
+    if params.sensing_model == "paper":
+        return params.rcs / (2.0 * d)
+    raise ValueError(f"sensing_model must be 'paper' or 'radar', got {params.sensing_model!r}")
+
+
 @dataclass(frozen=True)
 class Channels:
     """Channels of one UAV position.
@@ -48,7 +70,8 @@ class Channels:
     b : (J, Q) complex
         Sensing steering vectors b(theta_j).
     alpha : (J,) float
-        Reflection coefficients sigma_j / (2 d_j).
+        Reflection coefficients: sigma_j / (2 d_j) (``sensing_model="paper"``) or
+        sqrt(sigma_j) lambda / ((4 pi)^(3/2) d_j^2) (``"radar"``), see :func:`reflection_coefficient`.
     theta_ue, d_ue_m, theta_sens, d_sens_m : angles (rad) and distances (m).
     """
 
@@ -65,7 +88,8 @@ class Channels:
 def channels(scenario: Scenario, q) -> Channels:
     """UE and sensing channels with the UAV at horizontal position ``q`` (metres).
 
-    Implements eq. (2) for h_k and eq. (7) for G_j, with tau_j = 2 d_j / c.
+    Implements eq. (2) for h_k and eq. (7) for G_j, with tau_j = 2 d_j / c and
+    alpha_j from :func:`reflection_coefficient` (``params.sensing_model``).
     """
     p = scenario.params
     q = np.asarray(q, dtype=float)
@@ -78,7 +102,7 @@ def channels(scenario: Scenario, q) -> Channels:
     a = steering_vector(theta_ue, p.Q)
     h = np.sqrt(p.beta0) / d_ue[:, None] * a
     b = steering_vector(theta_s, p.Q)
-    alpha = p.rcs / (2.0 * d_s)
+    alpha = reflection_coefficient(p, d_s)
     # Round-trip phase 2 pi f_c tau_j, reduced modulo one cycle before the exponential.
     cycles = np.mod(p.carrier_hz * 2.0 * d_s / SPEED_OF_LIGHT_MPS, 1.0)
     G = (alpha * np.exp(-2j * np.pi * cycles))[:, None, None] * b[:, :, None] * b[:, None, :].conj()

@@ -24,6 +24,11 @@ __all__ = ["Beams", "Metrics", "evaluate", "evaluate_channels", "FEASIBILITY_RTO
 FEASIBILITY_RTOL = 1e-6
 
 
+#: Most negative eigenvalue a covariance may have, relative to the largest eigenvalue
+#: magnitude of its stack (rounding of e.g. an SDP solution), before it is rejected.
+PSD_RTOL = 1e-6
+
+
 def _as_stack(name, value, Q=None) -> np.ndarray:
     arr = np.asarray(value, dtype=complex)
     if arr.ndim != 3 or arr.shape[1] != arr.shape[2]:
@@ -36,6 +41,34 @@ def _as_stack(name, value, Q=None) -> np.ndarray:
     if np.abs(arr - arr.conj().transpose(0, 2, 1)).max(initial=0.0) > 1e-8 * scale:
         raise ValueError(f"{name} must be Hermitian (covariance matrices)")
     return arr
+
+
+def _psd_factor(name, arr) -> np.ndarray:
+    """``L`` (n, Q, Q) with ``arr[i] = L[i] L[i]^H``; a ValueError if ``arr`` is not PSD.
+
+    Every power in :func:`evaluate` is then a squared norm (``x^H A x = ||L^H x||^2``,
+    ``tr(A B) = ||L_A^H L_B||_F^2``), so no SINR can come out negative from the
+    cancellation of rounding errors in a product of covariances.  Eigenvalues
+    below zero by at most ``PSD_RTOL`` of the stack's largest are rounding and
+    count as zero; larger negative ones make the input invalid.  Eigenvalues below
+    the rounding floor of the entries (``8 Q eps`` of the matrix's largest) are zero too.
+    """
+    if arr.shape[0] == 0:
+        return np.zeros_like(arr)
+    herm = 0.5 * (arr + arr.conj().transpose(0, 2, 1))
+    lam, vecs = np.linalg.eigh(herm)
+    top = max(float(np.abs(lam).max(initial=0.0)), 1e-300)
+    if lam.min() < -PSD_RTOL * top:
+        i = int(np.argmin(lam.min(axis=1)))
+        raise ValueError(
+            f"{name} must be positive semidefinite (covariance matrices): {name}[{i}] has eigenvalue "
+            f"{lam.min():.3g}, below -{PSD_RTOL:g} x the largest {top:.3g}"
+        )
+    # Eigenvalues within rounding of the entries (~Q eps of the largest) carry no information;
+    # keeping them would add ~eps ||A|| to every quadratic form, which matters where a beam
+    # nulls a direction (e.g. a UL combiner against a 35 dB echo).
+    floor = 8.0 * arr.shape[1] * np.finfo(float).eps * np.abs(lam).max(axis=1, keepdims=True)
+    return vecs * np.sqrt(np.where(lam > floor, lam, 0.0))[:, None, :]
 
 
 @dataclass(frozen=True)
@@ -65,9 +98,16 @@ class Beams:
             raise ValueError(f"V must hold K = {W.shape[0]} matrices like W, got {V.shape[0]}")
         if U.shape[0] != R.shape[0]:
             raise ValueError(f"U must hold J = {R.shape[0]} matrices like R, got {U.shape[0]}")
+        factors = {}
         for name, arr in (("W", W), ("V", V), ("R", R), ("U", U)):
+            factors[name] = _psd_factor(name, arr)
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
+        object.__setattr__(self, "_factors", factors)
+
+    def factor(self, name: str) -> np.ndarray:
+        """PSD square-root factors ``L`` of ``W``, ``V``, ``R`` or ``U``: ``X[i] = L[i] L[i]^H``."""
+        return self._factors[name]
 
     @classmethod
     def from_vectors(cls, w, v, r, u) -> "Beams":
@@ -159,43 +199,51 @@ def evaluate_channels(params, ch: Channels, beams: Beams, psi: int) -> Metrics:
             f"beams have K={beams.K}, J={beams.J}, Q={beams.Q}; the scenario needs K={p.K}, J={p.J}, Q={p.Q}"
         )
     h, G = ch.h, ch.G
-    W, V, R, U = beams.W, beams.V, beams.R, beams.U
+    LW, LV, LR, LU = (beams.factor(n) for n in "WVRU")
     noise = p.noise_w
     pk = p.ue_power_w
+    # Every power below is a squared norm of a factor product (x^H A x = ||L_A^H x||^2,
+    # tr(A G B G^H) = ||L_A^H G L_B||_F^2), never a difference that rounding can push below zero.
 
     # DL (P1_1b): tr(H_k W_i) = h_k^H W_i h_k.
-    hWh = np.einsum("kq,iqp,kp->ki", h.conj(), W, h, optimize=True).real
-    hRh = np.einsum("kq,jqp,kp->kj", h.conj(), R, h, optimize=True).real
+    hWh = _sq(np.einsum("iqr,kq->kir", LW.conj(), h))
+    hRh = _sq(np.einsum("jqr,kq->kjr", LR.conj(), h))
     dl_signal = np.diag(hWh)
-    dl_interference = hWh.sum(axis=1) - dl_signal + psi * hRh.sum(axis=1)
-    sinr_dl = dl_signal / (dl_interference + noise)
+    sinr_dl = dl_signal / (_offdiag_sum(hWh) + psi * hRh.sum(axis=1) + noise)
 
     # UL (P1_1c): tr(H_i V_k) = h_i^H V_k h_i.
-    hVh = np.einsum("iq,kqp,ip->ki", h.conj(), V, h, optimize=True).real
+    hVh = _sq(np.einsum("kqr,iq->kir", LV.conj(), h))
     ul_signal = pk * np.diag(hVh)
-    ul_noise = noise * np.einsum("kqq->k", V).real
-    ul_clean_den = pk * (hVh.sum(axis=1) - np.diag(hVh)) + ul_noise
+    ul_noise = noise * np.sum(np.abs(LV) ** 2, axis=(1, 2))
+    ul_clean_den = pk * _offdiag_sum(hVh) + ul_noise
     sinr_ul_clean = ul_signal / ul_clean_den
+    # The sensing channels are rank one, G_j = alpha_j b_j b_j^H e^{-j 2 pi f_c tau_j} (eq. (7)), so
+    # tr(A G_j B G_j^H) = alpha_j^2 (b_j^H A b_j)(b_j^H B b_j): the phase cancels, and each factor is
+    # computed from b_j directly (forming G_j first would round its entries and lose the nulls).
+    alpha2 = np.abs(ch.alpha) ** 2
+    bW = _sq(np.einsum("kqr,jq->jkr", LW.conj(), ch.b)).sum(axis=1)  # b_j^H (sum_k W_k) b_j
+    bR = _sq(np.einsum("jqr,jq->jr", LR.conj(), ch.b))  # b_j^H R_j b_j
+    bRall = _sq(np.einsum("iqr,jq->jir", LR.conj(), ch.b)).sum(axis=1)  # b_j^H (sum_i R_i) b_j
     if psi:
-        # Echo term of Phi_k^UL|xi=1: sum_j tr(G_j^H V_k G_j (sum_i R_i + sum_i W_i)).
-        S = W.sum(axis=0) + R.sum(axis=0)
-        echo = np.einsum("jpq,kpr,jrs,sq->k", G.conj(), V, G, S, optimize=True).real
+        # Echo term of Phi_k^UL|xi=1: sum_j tr(G_j^H V_k G_j S), S = sum_i W_i + sum_i R_i.
+        bVb = _sq(np.einsum("kqr,jq->kjr", LV.conj(), ch.b))  # b_j^H V_k b_j
+        echo = bVb @ (alpha2 * (bW + bRall))
         sinr_ul_echo = ul_signal / (ul_clean_den + echo)
     else:
         sinr_ul_echo = sinr_ul_clean.copy()
 
-    # Sensing (P1_1a): Phi_{j,i} = tr(U_j G_i (R_i + sum_k W_k) G_i^H).
-    T = W.sum(axis=0)[None] + psi * R
-    phi = np.einsum("jab,ibc,icd,iad->ji", U, G, T, G.conj(), optimize=True).real
+    # Sensing (P1_1a): Phi_{j,i} = tr(U_j G_i (psi R_i + sum_k W_k) G_i^H).
+    bUb = _sq(np.einsum("jqr,iq->jir", LU.conj(), ch.b))  # b_i^H U_j b_i
+    phi = bUb * (alpha2 * (bW + psi * bR))[None, :]
     sens_signal = p.processing_gain * np.diag(phi)
-    sens_den = phi.sum(axis=1) - np.diag(phi) + noise * np.einsum("jqq->j", U).real
+    sens_den = _offdiag_sum(phi) + noise * np.sum(np.abs(LU) ** 2, axis=(1, 2))
     with np.errstate(invalid="ignore", divide="ignore"):
         sinr_sens = sens_signal / sens_den
 
     weights = p.rate_weights(psi)
     rate_dl = weights[0] * np.log2(1.0 + sinr_dl)
     rate_ul = weights[1] * np.log2(1.0 + sinr_ul_echo) + weights[2] * np.log2(1.0 + sinr_ul_clean)
-    power = float(np.einsum("kqq->", W).real + psi * np.einsum("jqq->", R).real)
+    power = float(np.sum(np.abs(LW) ** 2) + psi * np.sum(np.abs(LR) ** 2))
 
     violations = _violations(p, psi, sinr_dl, sinr_ul_echo, sinr_ul_clean, sinr_sens, power)
     return Metrics(
@@ -210,6 +258,17 @@ def evaluate_channels(params, ch: Channels, beams: Beams, psi: int) -> Metrics:
         power_w=power,
         violations=tuple(violations),
     )
+
+
+def _sq(x):
+    """Sum of squared magnitudes over the last axis."""
+    return np.sum(np.abs(x) ** 2, axis=-1)
+
+
+def _offdiag_sum(A):
+    """Row sums of a square matrix without its diagonal, summed term by term (no cancellation)."""
+    n = A.shape[0]
+    return np.where(np.eye(n, dtype=bool), 0.0, A).sum(axis=1)
 
 
 def ul_qos_sinr(params, psi: int, sinr_ul_echo, sinr_ul_clean):

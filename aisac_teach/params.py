@@ -16,9 +16,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["SystemParams", "PARAMETER_SOURCES", "UL_QOS_READINGS", "db_to_linear", "dbm_to_w"]
+__all__ = ["SystemParams", "PARAMETER_SOURCES", "UL_QOS_READINGS", "SENSING_MODELS", "db_to_linear", "dbm_to_w"]
 
 UL_QOS_READINGS = ("echo", "clean")
+#: Reflection coefficient alpha_j of eq. (7): "paper" as printed, sigma_j / (2 d_j);
+#: "radar" the monostatic radar equation, sqrt(sigma_j) lambda / ((4 pi)^(3/2) d_j^2).
+SENSING_MODELS = ("paper", "radar")
 
 #: Altitude, UE seed, threshold reading and ``ul_qos`` picked by
 #: :func:`aisac_teach.calibration.calibrate_defaults`; see that function and the
@@ -108,6 +111,7 @@ class SystemParams:
     q_end: tuple = (975.0, 525.0)  #: q_F
     sensing_locations: tuple = ((375.0, 175.0), (375.0, 725.0), (775.0, 275.0))
     ul_qos: str = CALIBRATED_UL_QOS  #: reading of (P1c) when psi = 1: "echo" or "clean"
+    sensing_model: str = "paper"  #: alpha_j of eq. (7): "paper" (as printed) or "radar"
 
     def __post_init__(self):
         # Normalise point fields to tuples of floats so the dataclass stays hashable.
@@ -151,6 +155,8 @@ class SystemParams:
         _check_real("vmax_mps", self.vmax_mps, 0.0, math.inf, low_open=True)
         if self.ul_qos not in UL_QOS_READINGS:
             raise ValueError(f"ul_qos must be one of {UL_QOS_READINGS}, got {self.ul_qos!r}")
+        if not isinstance(self.sensing_model, str) or self.sensing_model not in SENSING_MODELS:
+            raise ValueError(f"sensing_model must be one of {SENSING_MODELS}, got {self.sensing_model!r}")
 
     # ----- constructors -------------------------------------------------
     @classmethod
@@ -265,7 +271,7 @@ PARAMETER_SOURCES = {
     "ue_power_dbm": ("dBm", "paper", "p_k = 25 dBm"),
     "pmax_dbm": ("dBm", "paper", "P_max = 37 dBm"),
     "noise_dbm": ("dBm", "paper", "sigma^2 = -110 dBm for DL, UL and sensing"),
-    "rcs": ("-", "paper", "sigma_j = 1"),
+    "rcs": ("-", "paper", "sigma_j = 1 (with sensing_model='radar' read as the RCS in m^2)"),
     "sinr_dl_min_db": ("dB", "default (calibrated)", "printed as 0.3 dB; read as the linear ratio 0.3"),
     "sinr_ul_min_db": ("dB", "default (calibrated)", "printed as 0.3 dB; read as the linear ratio 0.3"),
     "sinr_sens_min_db": ("dB", "paper", "gamma_th^Sens = 3 dB"),
@@ -278,4 +284,7 @@ PARAMETER_SOURCES = {
     "q_end": ("m", "paper", "q_F = (975, 525)"),
     "sensing_locations": ("m", "paper", "(375, 175), (375, 725), (775, 275)"),
     "ul_qos": ("-", "default (calibrated)", "(P1c) with psi = 1: 'echo' constrains the echo-overlapped SINR, 'clean' only the echo-free one"),
+    "sensing_model": ("-", "default", "alpha_j of eq. (7): 'paper' sigma_j / (2 d_j) as printed (no wavelength, no path loss; "
+                      "sensing SINR 100-130 dB above threshold); 'radar' the monostatic radar equation "
+                      "sqrt(sigma_j) lambda / ((4 pi)^(3/2) d_j^2), lambda = c / f_c"),
 }

@@ -68,6 +68,7 @@ BAD_VALUES = [
     ("q_end", (5.0, 2000.0)), ("q_end", "ab"),
     ("sensing_locations", ()), ("sensing_locations", ((1.0, 2.0), (3.0, -4.0))), ("sensing_locations", 5),
     ("ul_qos", "both"),
+    ("sensing_model", "sonar"), ("sensing_model", None), ("sensing_model", ["radar"]), ("sensing_model", "Radar"),
 ]
 
 

@@ -79,7 +79,8 @@ def _result(prob, method, x, history_nats, log, ratios, recovery, t0, allow_infe
     beams = prob.to_beams(x)
     metrics = evaluate_channels(prob.params, prob.ch, beams, prob.psi)
     if not metrics.feasible and not allow_infeasible:
-        raise InfeasibleError(metrics.violations)
+        raise InfeasibleError(metrics.violations, certified=getattr(log, "certified", None) or False,
+                              certificate=getattr(log, "certificate", "") or "the method found no feasible point")
     hist = np.asarray(history_nats, float) / np.log(2.0)
     return BeamformingResult(
         method=method,
@@ -161,7 +162,8 @@ def optimize_beamforming(
         recovery = "matched vectors: w_k = W_k h_k / sqrt(h_k^H W_k h_k), v_k likewise with h_k, r_j and u_j with b_j"
     if x is None:
         if closest is None:
-            raise InfeasibleError(["(P1b) no DL beams meet the DL QoS at any power"] + log.notes)
+            raise InfeasibleError(["(P1b) no DL beams meet the DL QoS at any power"] + log.notes,
+                                  certified=getattr(log, "certified", None), certificate=getattr(log, "certificate", ""))
         return _result(prob, method, closest, [], log, ratios, recovery, t0, allow_infeasible)
     return _result(prob, method, x, hist, log, ratios, recovery, t0, allow_infeasible)
 

@@ -44,6 +44,9 @@ class Log:
         self.socp_solves = 0
         self.closed_form_steps = 0
         self.notes: list[str] = []
+        # set when no feasible point is returned: True = proven infeasible, False = not found
+        self.certified: bool | None = None
+        self.certificate = ""
 
 
 # ----------------------------------------------------------------------------
@@ -160,15 +163,23 @@ def _echo_F(prob: SlotProblem, x: VectorBeams):
     return [np.sqrt(m[k] / budget[k])[:, None] * prob.b.conj() for k in range(prob.K)]
 
 
-def _sensing_data(prob: SlotProblem, x: VectorBeams):
-    """Linearised sensing constraints (12a) at x, each row scaled by its current numerator."""
+def _sensing_data(prob: SlotProblem, x: VectorBeams, point: VectorBeams | None = None):
+    """Linearised sensing constraints (12a) with x's combiners U, each row scaled by its numerator.
+
+    With U fixed, SINR_j >= gamma is ``G_p a_jj s_j >= gamma (sum_{i != j} a_ji s_i + ||u_j||^2)``
+    with ``s_i = sum_k |b_i^H w_k|^2 + |b_i^H r_i|^2`` convex quadratics: the right side is
+    convex, the left is replaced by its tangent at ``point`` (default x), a global lower
+    bound, so the constraint becomes convex and any point meeting it meets (12a).
+    """
+    point = x if point is None else point
     J, K = prob.J, prob.K
     ub = np.abs(x.u.conj() @ prob.b.T) ** 2  # |u_j^H b_i|^2
+    un = np.sum(np.abs(x.u) ** 2, axis=1)
     C, Cr, N, const = [], [], [], np.zeros(J)
     for j in range(J):
         g = np.sqrt(prob.gp * ub[j, j]) * prob.alpha_s[j] * prob.b[j]
-        gw = g.conj() @ x.w.T  # g^H w_k
-        gr = g.conj() @ x.r[j]
+        gw = g.conj() @ point.w.T  # g^H w_k at the linearisation point
+        gr = g.conj() @ point.r[j]
         num0 = float(np.sum(np.abs(gw) ** 2) + np.abs(gr) ** 2)
         sc = 1.0 / max(num0, 1.0)
         C.append(sc * gw.conj()[:, None] * g.conj()[None, :])
@@ -176,14 +187,16 @@ def _sensing_data(prob: SlotProblem, x: VectorBeams):
         n = prob.gamma_sens * ub[j] * prob.alpha_s**2
         n[j] = 0.0
         N.append(np.sqrt(sc * n)[:, None] * prob.b.conj())
-        const[j] = sc * (-num0 - prob.gamma_sens)
+        const[j] = sc * (-num0 - prob.gamma_sens * un[j])
     return C, Cr, N, const
 
 
-def socp_wstep(prob: SlotProblem, x: VectorBeams, log: Log, mode="surrogate", sensing=False, echo=None):
+def socp_wstep(prob: SlotProblem, x: VectorBeams, log: Log, mode="surrogate", sensing=False, echo=None,
+               point: VectorBeams | None = None):
     """One W (and R) step as an SOCP; returns ``(vectors, value)`` or None (log records the status).
 
-    ``echo`` (default: the slot's reading) includes the echo QoS cones of (12c).
+    ``echo`` (default: the slot's reading) includes the echo QoS cones of (12c);
+    ``point`` is where the sensing constraints are linearised (default x).
     """
     echo = prob.echo_qos if echo is None else echo
     F = _echo_F(prob, x) if echo else None
@@ -196,7 +209,7 @@ def socp_wstep(prob: SlotProblem, x: VectorBeams, log: Log, mode="surrogate", se
         ev, U = np.linalg.eigh(Phi)
         kw = dict(beta=beta, L=U * np.sqrt(ev.clip(min=0))[None, :])
     if sensing:
-        kw["sensing_data"] = _sensing_data(prob, x)
+        kw["sensing_data"] = _sensing_data(prob, x, point)
     solver = get_wstep(prob.K, prob.Q, prob.J, prob.psi, mode, echo, sensing)
     w, r, status, value, t = solver.solve(prob, F=F, **kw)
     log.socp_solves += 1
@@ -230,45 +243,155 @@ def initial_beams(prob: SlotProblem, kind: str) -> VectorBeams:
     return x
 
 
-def phase_one(prob: SlotProblem, log: Log):
+def sensing_bound_certificate(prob: SlotProblem) -> list[str]:
+    """Locations whose sensing SINR cannot reach the threshold with any beams: a certificate.
+
+    For any unit combiner and transmit covariance of trace <= P_max,
+    ``SINR_j <= G_p |alpha_j|^2 |u_j^H b_j|^2 b_j^H S b_j / sigma^2 <= G_p |alpha_j|^2 ||b_j||^4 P_max / sigma^2``
+    (clutter only lowers it, eq. (9)).  Returns one line per location where this
+    bound is below gamma_th^Sens (empty when psi = 0).
+    """
+    if not prob.psi:
+        return []
+    nb = np.sum(np.abs(prob.b) ** 2, axis=1)
+    bound = prob.gp * prob.alpha_s**2 * nb**2
+    return [f"(P1a) sensing SINR of location {j} is at most {10 * np.log10(bound[j]):.2f} dB with every watt "
+            f"on its direction, < {10 * np.log10(prob.gamma_sens):.2f} dB"
+            for j in np.flatnonzero(bound < prob.gamma_sens)]
+
+
+def _sensing_point(prob: SlotProblem, x: VectorBeams) -> VectorBeams:
+    """Where to linearise (12a) so that a point with too little sensing power can gain it.
+
+    The tangent of ``s_j`` at x is flat where x sends nothing towards b_j (e.g. DL beams
+    that null the sensing directions), and the linearised constraint then has no
+    solution.  Each short location j gets, on top of x's r_j, a dedicated beam along
+    b_j that carries the missing ``s_j`` (from its SINR deficit with x's combiners): the
+    tangent is a lower bound at any point, and near the new optimum it is tight.
+    """
+    st = prob.state(x)
+    y = x.copy()
+    gap = prob.gamma_sens / np.maximum(st.sinr_sens, 1e-300)
+    ub = np.abs(x.u.conj() @ prob.b.T) ** 2
+    nb = np.sum(np.abs(prob.b) ** 2, axis=1)
+    for j in np.flatnonzero(gap > 1.0):
+        s_now = float(np.sum(np.abs(prob.b[j].conj() @ x.w.T) ** 2) + np.abs(prob.b[j].conj() @ x.r[j]) ** 2)
+        # s_j needed with the clutter fixed: G_p a_jj s_j = gamma (clutter + ||u||^2)
+        clutter = sum(ub[j, i] * prob.alpha_s[i] ** 2 * float(np.sum(np.abs(prob.b[i].conj() @ x.w.T) ** 2)
+                                                          + np.abs(prob.b[i].conj() @ x.r[i]) ** 2)
+                      for i in range(prob.J) if i != j)
+        need = prob.gamma_sens * (clutter + np.sum(np.abs(x.u[j]) ** 2)) / max(prob.gp * ub[j, j] * prob.alpha_s[j] ** 2, 1e-300)
+        extra = max(need - s_now, 0.0) * 1.05 + 1e-12
+        phase = np.exp(1j * np.angle(prob.b[j].conj() @ x.r[j])) if np.abs(x.r[j]).sum() > 0 else 1.0
+        y.r[j] = x.r[j] + np.sqrt(extra) / nb[j] * prob.b[j] * phase
+    return y
+
+
+def _clean_combiners(prob: SlotProblem, x: VectorBeams) -> VectorBeams:
+    """x with the echo-free MVDR combiners (the largest echo-free UL SINR each v_k can give)."""
+    from .receivers import mvdr, ul_interference_covariances
+
+    B_clean, _ = ul_interference_covariances(prob.params, prob.ch, prob.transmit_cov_w(x), 0)
+    y = x.copy()
+    y.v = mvdr(B_clean, prob.ch.h)
+    return y
+
+
+def restore_feasibility(prob: SlotProblem, x: VectorBeams, log: Log, max_iter: int = 12):
+    """Phase 1 for psi = 1: from x (DL QoS and power met) to a point meeting every constraint.
+
+    A convex-concave procedure: each iteration solves the ``"phase1"`` SOCP, which
+    keeps the DL QoS (12b) and power (12d) exact and minimises the violation of the
+    echo QoS (12c) (exact for fixed V) and of the sensing QoS (12a) linearised at
+    :func:`_sensing_point` (an inner approximation for fixed U), then sets V and U by
+    their closed forms.  Optimum 0 gives a feasible point.  Returns
+    ``(x, feasible)``; a positive optimum proves nothing (the approximation is an
+    inner one), so a failure here is "not found", never a certificate.
+    """
+    best_value = np.inf
+    for it in range(max_iter):
+        if prob.state(x).feasible:
+            return x, True
+        echo = prob.echo_qos
+        if echo and _echo_F(prob, x) is None:
+            x = _clean_combiners(prob, x)  # every UE's echo budget > 0 iff its echo-free QoS holds
+        sensing = bool(np.any(prob.state(x).slack[-prob.J:] < 0))
+        if not sensing and not (echo and np.any(prob.state(x).sinr_ul_echo < prob.gamma_ul)):
+            # only the V choice is off: closed-form receivers already say what they can
+            return x, prob.state(x).feasible
+        point = _sensing_point(prob, x) if sensing else x
+        res = socp_wstep(prob, x, log, mode="phase1", sensing=sensing, echo=echo, point=point)
+        if res is None:
+            log.notes.append(f"phase 1 (psi = 1): the SOCP failed at iteration {it}")
+            return x, False
+        y, value = res
+        y = update_receivers(prob, y)
+        x = y
+        if prob.state(x).feasible:
+            return x, True
+        if value > best_value * (1.0 - 1e-3) and it >= 3:
+            log.notes.append(f"phase 1 (psi = 1): violation stalled at {value:.3g} after {it + 1} SOCPs")
+            break
+        best_value = min(best_value, value)
+    return x, prob.state(x).feasible
+
+
+def phase_one(prob: SlotProblem, log: Log, start: VectorBeams | None = None):
     """A point meeting every QoS and the power budget: returns ``(VectorBeams or None, feasible)``.
 
-    The least-power DL beams that meet (12b) come first (an SOCP); with
-    psi = 0 or ``ul_qos='clean'`` the UL QoS depends on V alone and the closed-form
-    combiners are the best any V can do.  ``ul_qos='echo'`` with psi = 1:
-    alternate the least worst echo-to-budget ratio (an SOCP) with the closed-form
-    combiners.  Sensing (psi = 1): the MVDR combiners give each location its best
-    SINR; if (12a) still fails, a few linearised-sensing steps are tried (best
-    effort: in this model the reflected DL beams alone exceed the sensing
-    threshold by tens of dB).  When no feasible point is found, the last point
-    is returned so that the caller can report which constraints fail.
+    The least-power DL beams that meet (12b) come first (an SOCP, exact: if they need
+    more than P_max, no beams meet (12b) and (12d), a certificate; dedicated sensing
+    beams only add DL interference).  The UL QoS without echo depends on V alone and
+    the MVDR combiners are the best any V can do (a certificate when they miss it).
+    With psi = 1 the sensing bound of :func:`sensing_bound_certificate` certifies
+    hopeless locations; otherwise :func:`restore_feasibility` looks for a point
+    meeting the echo QoS (``ul_qos='echo'``) and the sensing QoS (12a), from
+    ``start`` (if given and meeting the DL QoS) and then from the least-power point.
+    ``log.certified`` / ``log.certificate`` say whether a failure is proven or only
+    "not found".  When no feasible point is found, the last point is returned so
+    that the caller can report which constraints fail.
     """
     x = initial_beams(prob, "mrt")
     res = socp_wstep(prob, x, log, mode="minpower", echo=False)
     if res is None:
+        status = log.statuses[-1] if log.statuses else ""
+        certified = "infeasible" in status
+        log.certified, log.certificate = certified, (
+            "the least-power SOCP of the DL QoS (12b) is infeasible" if certified
+            else f"the least-power SOCP of the DL QoS (12b) failed ({status})")
         log.notes.append("phase 1: the DL QoS (12b) has no solution at any power")
         return None, False
     x = update_receivers(prob, res[0])
     power = float(np.sum(np.abs(x.w) ** 2))
     if power > 1.0 + 1e-9:
         log.notes.append(f"phase 1: the DL QoS (12b) needs {power:.4g} x P_max")
+        log.certified, log.certificate = True, f"the DL QoS (12b) needs {power:.4g} x P_max (least-power SOCP)"
         return x, False
-    if prob.echo_qos:
-        for _ in range(8):
-            if prob.state(x).feasible:
-                break
-            res = socp_wstep(prob, x, log, mode="minecho")
-            if res is None:
-                break
-            x = update_receivers(prob, res[0])
+    clean = _clean_combiners(prob, x)
+    miss = np.flatnonzero(prob.state(clean).sinr_ul_clean < prob.gamma_ul * (1 - 1e-9))
+    if miss.size:
+        log.certified, log.certificate = True, (
+            f"the best UL combiners (MVDR, no echo) miss the UL QoS (12c) of UE(s) {miss.tolist()}")
+        return x, False
+    hopeless = sensing_bound_certificate(prob)
+    if hopeless:
+        log.certified, log.certificate = True, "; ".join(hopeless)
+        return x, False
+    if prob.state(x).feasible:
+        return x, True
     if prob.psi:
-        for _ in range(5):
-            if np.all(prob.state(x).slack[-prob.J:] >= -1e-7):
-                break
-            res = socp_wstep(prob, x, log, mode="surrogate", sensing=True)
-            if res is None:
-                break
-            x = update_receivers(prob, res[0])
+        tried = []
+        if start is not None and np.all(prob.state(start).sinr_dl >= prob.gamma_dl * (1 - 1e-9)) \
+                and prob.state(start).power <= 1.0 + 1e-9:
+            tried.append(start)
+        tried.append(x)
+        for x0 in tried:
+            y, ok = restore_feasibility(prob, x0, log)
+            if ok:
+                return y, True
+        x = y
+    log.certified, log.certificate = False, ("phase 1 found no point meeting every QoS "
+                                             "(its convex inner approximation of (12a) stalled)")
     return x, prob.state(x).feasible
 
 
@@ -365,7 +488,12 @@ def solve_fast(prob: SlotProblem, rng=None, n_explore: int = 2048, n_local: int 
     closest = None
     if best is None:
         log.notes.append("no dual-search candidate met every QoS: phase 1 and the constrained ascent")
-        x0, ok = phase_one(prob, log)
+        start = None
+        if found:
+            start = base.copy()
+            start.w, start.r = found[0][1], np.zeros_like(base.r)
+            start = update_receivers(prob, start)
+        x0, ok = phase_one(prob, log, start=start)
         if ok:
             hist = []
             best = ascend(prob, x0, log, fallback_iter, tol, hist, allow_socp=True)

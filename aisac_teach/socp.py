@@ -39,8 +39,11 @@ class WStepSOCP:
     """One W (and R) step.
 
     ``mode`` is ``"surrogate"`` (maximise the QT surrogate), ``"minpower"``
-    (phase 1: least power meeting the QoS constraints) or ``"minecho"``
-    (phase 1 with ``ul_qos='echo'``: least worst-case echo-to-budget ratio).
+    (phase 1: least power meeting the QoS constraints), ``"minecho"``
+    (phase 1 with ``ul_qos='echo'``: least worst-case echo-to-budget ratio) or
+    ``"phase1"`` (psi = 1: least total violation of the echo QoS (12c) and the
+    linearised sensing QoS (12a), DL QoS and power held exactly; optimum 0 means
+    a point meeting every constraint).
     """
 
     def __init__(self, K, Q, J, psi, mode, echo, sensing):
@@ -65,6 +68,10 @@ class WStepSOCP:
             parts.append(cp.reshape(self.sqrt_gamma_dl, (1,), order="F"))
             cons.append(cp.norm(cp.hstack(parts), 2) <= cp.real(E[k, k]))  # (12b)
         slack = None
+        self.slack_e = self.slack_s = None
+        if mode == "phase1":
+            self.slack_e = cp.Variable(nonneg=True, name="slack_e") if echo else None
+            self.slack_s = cp.Variable(J, nonneg=True, name="slack_s") if sensing else None
         if mode == "minpower":
             objective = cp.Minimize(cp.sum_squares(X))
         else:
@@ -75,6 +82,8 @@ class WStepSOCP:
             if mode == "minecho":
                 slack = cp.Variable(nonneg=True, name="s")
                 cons += [cp.norm(F @ X, "fro") <= slack for F in self.F]
+            elif mode == "phase1":
+                cons += [cp.norm(F @ X, "fro") <= 1.0 + self.slack_e for F in self.F]
             else:
                 cons += [cp.norm(F @ X, "fro") <= 1.0 for F in self.F]
         if mode == "minecho":
@@ -91,7 +100,13 @@ class WStepSOCP:
                 if psi:
                     lhs = lhs + 2 * cp.real(self.Cr[j] @ r[:, j])
                     rhs = rhs + cp.sum_squares(cp.diag(self.N[j] @ r))
+                if mode == "phase1":
+                    lhs = lhs + self.slack_s[j]
                 cons.append(rhs <= lhs)
+        if mode == "phase1":
+            # both violations are relative (echo per unit budget, sensing per unit numerator)
+            objective = cp.Minimize(sum(v if v.ndim == 0 else cp.sum(v) for v in (self.slack_e, self.slack_s)
+                                        if v is not None))
         if mode == "surrogate":
             self.LH = cp.Parameter((Q, Q), complex=True, name="LH")
             self.Bc = cp.Parameter((K, Q), complex=True, name="Bc")

@@ -4,7 +4,7 @@ Best case for location j at a cell: every watt of P_max on the sensing direction
 (S = P_max b_j b_j^H / ||b_j||^2), no DL beams elsewhere, MVDR combiner u_j ~ C_j^{-1} b_j
 against the clutter of the other locations and the noise (eq. (9) in the P2 trace form).
 
-    PYTHONPATH=$PWD python benchmarks/sensing_radar.py [--model radar|paper] [--altitude-m H]
+    PYTHONPATH=$PWD python benchmarks/sensing_radar.py [--model radar|paper] [--altitude-m H] [--ul-qos Q] [--feasibility]
 """
 
 import argparse
@@ -37,19 +37,44 @@ def best_case_sensing_db(sc):
     return out
 
 
+def feasibility_map(sc, psi):
+    """Per cell: 1 feasible (phase 1 found a point), 0 certified infeasible, -1 not found."""
+    from aisac_teach.bf_fast import Log, phase_one
+    from aisac_teach.slot import SlotProblem
+
+    n = sc.params.grid_n
+    out = np.zeros((n, n), int)
+    for ix in range(n):
+        for iy in range(n):
+            prob = SlotProblem.at(sc, sc.position_of(ix, iy), psi)
+            log = Log()
+            _, ok = phase_one(prob, log)
+            out[ix, iy] = 1 if ok else (0 if log.certified else -1)
+    return out
+
+
 if __name__ == "__main__":
     ap = argparse.ArgumentParser()
     ap.add_argument("--model", default="radar")
     ap.add_argument("--altitude-m", type=float, default=None)
+    ap.add_argument("--ul-qos", default=None)
+    ap.add_argument("--feasibility", action="store_true", help="also the share of feasible cells, psi = 0 vs 1")
     a = ap.parse_args()
     p = at.SystemParams.paper(sensing_model=a.model)
     if a.altitude_m is not None:
         p = dataclasses.replace(p, altitude_m=a.altitude_m)
+    if a.ul_qos is not None:
+        p = dataclasses.replace(p, ul_qos=a.ul_qos)
     sc = at.Scenario.paper(params=p)
     s = best_case_sensing_db(sc)
     worst = s.min(axis=2)
-    print(f"sensing_model={a.model} altitude_m={p.altitude_m} threshold {p.sinr_sens_min_db} dB")
+    print(f"sensing_model={a.model} altitude_m={p.altitude_m} ul_qos={p.ul_qos} threshold {p.sinr_sens_min_db} dB")
     for j in range(p.J):
         print(f"  location {j} {p.sensing_locations[j]}: best-case SINR {s[..., j].min():.1f} .. {s[..., j].max():.1f} dB")
     print(f"  all locations: {s.min():.1f} .. {s.max():.1f} dB; cells where some location's best case < threshold: "
           f"{int(np.sum(worst < p.sinr_sens_min_db))} / {worst.size}")
+    if a.feasibility:
+        for psi in (0, 1):
+            f = feasibility_map(sc, psi)
+            print(f"  psi = {psi}: feasible {np.mean(f == 1):.1%} of cells ({int(np.sum(f == 1))}), "
+                  f"certified infeasible {int(np.sum(f == 0))}, not found {int(np.sum(f == -1))}")

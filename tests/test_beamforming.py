@@ -143,3 +143,35 @@ def test_bad_arguments():
         at.optimize_beamforming(sc, (500, 500), 3)
     with pytest.raises(ValueError, match="kind"):
         at.baseline_beamforming(sc, (500, 500), 0, "zf")
+
+
+@pytest.fixture(scope="module")
+def radar_sc():
+    return at.Scenario.paper(params=at.SystemParams.paper(sensing_model="radar"))
+
+
+def test_paper_method_delivers_binding_sensing_qos_under_radar(radar_sc):
+    """Alg. 4 with Alg. 3 from the sensing-aware phase 1: (P1a) holds where it binds, re-checked by evaluate."""
+    q = radar_sc.position_of(0, 10)
+    res = at.optimize_beamforming(radar_sc, q, 1, "paper", outer_iter=1, w_iter=1, r_iter=1)
+    m = at.evaluate(radar_sc, q, res.beams, 1)
+    assert res.feasible and m.feasible
+    assert np.all(m.sinr_sens >= radar_sc.params.sinr_sens_min * (1 - 1e-6))
+    # the DL-optimal psi = 0 beams do not sense enough here: (P1a) is what shaped these beams
+    r0 = at.optimize_beamforming(radar_sc, q, 0, "fast")
+    assert not at.evaluate(radar_sc, q, r0.beams, 1).feasible
+    fast = at.optimize_beamforming(radar_sc, q, 1, "fast")
+    assert fast.throughput >= 0.98 * res.throughput
+
+
+@pytest.mark.parametrize("model", ["paper", "radar"])
+def test_fast_with_echo_qos_at_300_m_is_feasible_and_near_the_paper_method(model):
+    """ul_qos="echo", altitude 300 m: fast once nulled the sensing directions and raised InfeasibleError."""
+    p = at.SystemParams.paper(altitude_m=300.0, ul_qos="echo", sensing_model=model)
+    sc = at.Scenario.paper(params=p)
+    q = sc.position_of(0, 10)
+    fast = at.optimize_beamforming(sc, q, 1, "fast")
+    m = at.evaluate(sc, q, fast.beams, 1)
+    assert fast.feasible and m.feasible and np.all(m.sinr_sens > 0)
+    paper = at.optimize_beamforming(sc, q, 1, "paper", outer_iter=2, w_iter=2, r_iter=1)
+    assert fast.throughput >= 0.98 * paper.throughput

@@ -399,14 +399,41 @@ def phase_one(prob: SlotProblem, log: Log, start: VectorBeams | None = None):
 # the ascent
 
 
-def ascend(prob: SlotProblem, x: VectorBeams, log: Log, max_iter: int, tol: float, history: list, allow_socp=True):
+def _extrapolate(prob: SlotProblem, x: VectorBeams, y: VectorBeams, factors=(8.0, 4.0, 2.0)) -> VectorBeams:
+    """Longest step ``x + t (y - x)`` (t in ``factors``, else y) that meets every constraint and beats y.
+
+    Near a binding constraint the MM steps of the constrained ascent creep (each
+    SOCP step moves a little along the constraint); over-relaxing the step along
+    the same direction costs one state evaluation per trial, and a trial is kept
+    only if it is feasible and better, so the ascent stays monotone and feasible.
+    """
+    st_y = prob.state(y)
+    if not st_y.feasible:
+        return y
+    for t in factors:
+        z = y.copy()
+        z.w = x.w + t * (y.w - x.w)
+        z.r = x.r + t * (y.r - x.r)
+        st = prob.state(z)
+        if st.feasible and st.objective_nats > st_y.objective_nats:
+            return z
+    return y
+
+
+def ascend(prob: SlotProblem, x: VectorBeams, log: Log, max_iter: int, tol: float, history: list, allow_socp=True,
+           socp_tol: float | None = None):
     """Alternate closed-form receivers and QT W steps (Alg. 2's update) from a feasible x.
 
     Each step is the closed-form maximiser of the quadratic-transform surrogate
     when it meets every constraint; otherwise (``allow_socp``) the constrained
     surrogate step as an SOCP, else the ascent stops.  A step is kept only if the
     true objective does not decrease, so ``history`` (objective in nats) is monotone.
+    The ascent stops when a step gains less than ``tol`` (relative), or less than
+    ``socp_tol`` (default ``tol``) when the step needed the SOCP: each SOCP costs as
+    much as hundreds of closed-form steps, and near a binding constraint the MM
+    steps creep.
     """
+    socp_tol = tol if socp_tol is None else socp_tol
     st = prob.state(x)
     obj = st.objective_nats
     history.append(obj)
@@ -419,7 +446,9 @@ def ascend(prob: SlotProblem, x: VectorBeams, log: Log, max_iter: int, tol: floa
         cand.r = np.zeros_like(x_r.r)
         log.closed_form_steps += 1
         st_c = prob.state(cand)
+        used_socp = False
         if not st_c.feasible:
+            used_socp = True
             if not allow_socp:
                 break
             need_sensing = need_sensing or bool(prob.psi and np.any(st_c.slack[-prob.J:] < 0))
@@ -427,7 +456,7 @@ def ascend(prob: SlotProblem, x: VectorBeams, log: Log, max_iter: int, tol: floa
             if res is None:
                 log.retries += 1
                 break
-            cand = res[0]
+            cand = _extrapolate(prob, x_r, res[0])
             st_c = prob.state(cand)
         st_r = prob.state(x_r)
         base = st_r.objective_nats if st_r.feasible else obj
@@ -438,7 +467,7 @@ def ascend(prob: SlotProblem, x: VectorBeams, log: Log, max_iter: int, tol: floa
         else:
             break
         history.append(new)
-        done = new - obj <= tol * max(abs(obj), 1.0)
+        done = new - obj <= (socp_tol if used_socp else tol) * max(abs(obj), 1.0)
         obj = new
         if done:
             break
@@ -446,7 +475,7 @@ def ascend(prob: SlotProblem, x: VectorBeams, log: Log, max_iter: int, tol: floa
 
 
 def solve_fast(prob: SlotProblem, rng=None, n_explore: int = 2048, n_local: int = 20, polish_iter: int = 40,
-               fallback_iter: int = 60, tol: float = 1e-7):
+               fallback_iter: int = 60, tol: float = 1e-7, socp_tol: float = 1e-5):
     """The fast optimiser: dual-uplink search, closed-form receivers, echo-aware polish, SOCP fallback.
 
     1. :func:`aisac_teach.dual.search_dual` finds the best DL beams of the
@@ -496,7 +525,7 @@ def solve_fast(prob: SlotProblem, rng=None, n_explore: int = 2048, n_local: int 
         x0, ok = phase_one(prob, log, start=start)
         if ok:
             hist = []
-            best = ascend(prob, x0, log, fallback_iter, tol, hist, allow_socp=True)
+            best = ascend(prob, x0, log, fallback_iter, tol, hist, allow_socp=True, socp_tol=socp_tol)
             best_hist = hist
         else:
             closest = x0

@@ -4,7 +4,7 @@ Best case for location j at a cell: every watt of P_max on the sensing direction
 (S = P_max b_j b_j^H / ||b_j||^2), no DL beams elsewhere, MVDR combiner u_j ~ C_j^{-1} b_j
 against the clutter of the other locations and the noise (eq. (9) in the P2 trace form).
 
-    PYTHONPATH=$PWD python benchmarks/sensing_radar.py [--model radar|paper] [--altitude-m H] [--ul-qos Q] [--feasibility]
+    PYTHONPATH=$PWD python benchmarks/sensing_radar.py [--model radar|paper] [--altitude-m H] [--ul-qos Q] [--feasibility] [--set FIELD=VALUE]
 """
 
 import argparse
@@ -59,16 +59,21 @@ if __name__ == "__main__":
     ap.add_argument("--altitude-m", type=float, default=None)
     ap.add_argument("--ul-qos", default=None)
     ap.add_argument("--feasibility", action="store_true", help="also the share of feasible cells, psi = 0 vs 1")
+    ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                    help="any other numeric SystemParams field, e.g. sinr_sens_min_db=6")
     a = ap.parse_args()
     p = at.SystemParams.paper(sensing_model=a.model)
     if a.altitude_m is not None:
         p = dataclasses.replace(p, altitude_m=a.altitude_m)
     if a.ul_qos is not None:
         p = dataclasses.replace(p, ul_qos=a.ul_qos)
+    for item in a.set:
+        name, value = item.split("=", 1)
+        p = dataclasses.replace(p, **{name: type(getattr(p, name))(value)})
     sc = at.Scenario.paper(params=p)
     s = best_case_sensing_db(sc)
     worst = s.min(axis=2)
-    print(f"sensing_model={a.model} altitude_m={p.altitude_m} ul_qos={p.ul_qos} threshold {p.sinr_sens_min_db} dB")
+    print(f"sensing_model={a.model} altitude_m={p.altitude_m} ul_qos={p.ul_qos} {' '.join(a.set)} threshold {p.sinr_sens_min_db} dB")
     for j in range(p.J):
         print(f"  location {j} {p.sensing_locations[j]}: best-case SINR {s[..., j].min():.1f} .. {s[..., j].max():.1f} dB")
     print(f"  all locations: {s.min():.1f} .. {s.max():.1f} dB; cells where some location's best case < threshold: "

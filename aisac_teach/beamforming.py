@@ -143,7 +143,9 @@ def optimize_beamforming(
     ValueError
         Unknown method or invalid psi.
     InfeasibleError
-        The slot is infeasible and ``allow_infeasible`` is False.
+        The slot is infeasible and ``allow_infeasible`` is False.  Its
+        ``certified`` is True when infeasibility is proven (``certificate`` says
+        how), False when the method only found no feasible point.
     """
     psi = _check_psi(psi)
     if method not in METHODS:

@@ -12,11 +12,21 @@ The same problem as the paper's Alg. 4, computed differently:
   maximiser is closed form, ``w_k = (Phi + mu I)^{-1} beta_k`` with ``mu`` set by
   bisection on the power budget; when a QoS constraint binds, the same step is
   an SOCP compiled once (:mod:`aisac_teach.socp`);
-* dedicated sensing beams R stay zero unless the sensing QoS needs them: they
-  add DL interference and echo and carry no data, so with the sensing
-  constraint slack the optimum has R = 0;
-* when no candidate meets every QoS (e.g. ``ul_qos='echo'``), a phase-1 SOCP
-  finds a feasible point and the constrained QT ascent climbs from it;
+* the sensing QoS (P1a) is a constraint, never slack hoped for: with the
+  combiners U fixed it reads ``G_p a_jj s_j >= gamma (sum_{i != j} a_ji s_i + 1)``
+  with ``s_i = b_i^H S b_i``, a ratio of quadratic forms in the beams.  Every SOCP
+  step keeps it through its tangent (a global lower bound of the convex ``s_j``),
+  so a feasible point stays feasible; dedicated sensing beams R enter the SOCP
+  steps and stay zero where steering the DL beams is cheaper (they carry no data
+  and add DL interference and echo);
+* when no candidate meets every QoS (the DL-optimal beams under-sense with
+  ``sensing_model='radar'``, or null the sensing directions to kill the echo with
+  ``ul_qos='echo'``), phase 1 (:func:`phase_one`) first tests what can be
+  certified (least DL power > P_max, the MVDR UL combiners below the floor, the
+  sensing bound with every watt on one direction), then restores feasibility by a
+  convex-concave sequence of phase-1 SOCPs (:func:`restore_feasibility`), and the
+  constrained QT ascent climbs from the point it finds.  An infeasible slot says
+  whether that is proven (``Log.certified``) or only "not found";
 * every step is accepted only if the true objective does not decrease and all
   constraints still hold, so the objective is monotone.
 """
@@ -31,7 +41,8 @@ from .receivers import sensing_combiners, ul_combiners
 from .slot import SlotProblem, VectorBeams
 from .socp import get_wstep
 
-__all__ = ["solve_fast", "phase_one", "fp_auxiliaries", "closed_form_wstep"]
+__all__ = ["solve_fast", "phase_one", "restore_feasibility", "sensing_bound_certificate", "fp_auxiliaries",
+           "closed_form_wstep"]
 
 
 class Log:

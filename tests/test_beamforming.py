@@ -145,6 +145,17 @@ def test_bad_arguments():
         at.baseline_beamforming(sc, (500, 500), 0, "zf")
 
 
+def _undersensed(sc, q, beams):
+    """Do these DL beams (R = 0) miss (P1a) even with the best (MVDR) sensing combiners?"""
+    from aisac_teach.receivers import sensing_combiners
+
+    p = sc.params
+    R0 = np.zeros((p.J, p.Q, p.Q))
+    u = sensing_combiners(p, at.channels(sc, q), beams.W.sum(axis=0), R0, 1)
+    m = at.evaluate(sc, q, at.Beams(W=beams.W, V=beams.V, R=R0, U=u[:, :, None] * u[:, None, :].conj()), 1)
+    return bool(np.any(m.sinr_sens < p.sinr_sens_min * (1 - 1e-6)))
+
+
 @pytest.fixture(scope="module")
 def radar_sc():
     return at.Scenario.paper(params=at.SystemParams.paper(sensing_model="radar"))
@@ -159,7 +170,7 @@ def test_paper_method_delivers_binding_sensing_qos_under_radar(radar_sc):
     assert np.all(m.sinr_sens >= radar_sc.params.sinr_sens_min * (1 - 1e-6))
     # the DL-optimal psi = 0 beams do not sense enough here: (P1a) is what shaped these beams
     r0 = at.optimize_beamforming(radar_sc, q, 0, "fast")
-    assert not at.evaluate(radar_sc, q, r0.beams, 1).feasible
+    assert _undersensed(radar_sc, q, r0.beams)
     fast = at.optimize_beamforming(radar_sc, q, 1, "fast")
     assert fast.throughput >= 0.98 * res.throughput
 

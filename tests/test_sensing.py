@@ -27,6 +27,17 @@ def _nulling_beams(sc, q, rng):
     return at.Beams.from_vectors(w, v, np.zeros((p.J, p.Q)), u)
 
 
+def _undersensed(sc, q, beams):
+    """Do these DL beams (R = 0) miss (P1a) even with the best (MVDR) sensing combiners?"""
+    from aisac_teach.receivers import sensing_combiners
+
+    p = sc.params
+    R0 = np.zeros((p.J, p.Q, p.Q))
+    u = sensing_combiners(p, at.channels(sc, q), beams.W.sum(axis=0), R0, 1)
+    m = at.evaluate(sc, q, at.Beams(W=beams.W, V=beams.V, R=R0, U=u[:, :, None] * u[:, None, :].conj()), 1)
+    return bool(np.any(m.sinr_sens < p.sinr_sens_min * (1 - 1e-6)))
+
+
 @pytest.mark.parametrize("model", ["paper", "radar"])
 def test_no_sinr_is_negative_when_beams_null_the_sensing_directions(model):
     """evaluate gave ~-1e-6 here: rounding in a product of covariances.  Every power is now a squared norm."""
@@ -91,7 +102,7 @@ def test_fast_meets_binding_sensing_qos_under_radar(radar, cell):
     assert np.min(m.sinr_sens) <= thr * 1.05  # (P1a) binds: it costs throughput
     # psi = 1 costs more than the time split: the psi = 0 beams, re-evaluated with psi = 1, miss (P1a)
     r0 = at.optimize_beamforming(radar, q, 0, "fast")
-    assert not at.evaluate(radar, q, r0.beams, 1).feasible
+    assert _undersensed(radar, q, r0.beams)
     assert res.throughput < r0.throughput
     del prob
 

@@ -271,6 +271,47 @@ def sensing_bound_certificate(prob: SlotProblem) -> list[str]:
             for j in np.flatnonzero(bound < prob.gamma_sens)]
 
 
+_JOINT_SDP: dict = {}
+
+
+def joint_sensing_certificate(prob: SlotProblem, log: Log) -> str:
+    """Certify that no beams give every location its sensing SINR at once (empty string if not proven).
+
+    Relaxation: drop the clutter and let every combiner match its own direction, so
+    ``SINR_j <= G_p |alpha_j|^2 ||b_j||^2 b_j^H S b_j / sigma^2``; drop rank and the DL
+    QoS.  If no PSD ``S`` with ``tr S <= P_max`` meets all J of these linear
+    constraints (an SDP), no beams meet (P1a) at this position: a certificate
+    stronger than :func:`sensing_bound_certificate`, which treats each location alone.
+    """
+    import cvxpy as cp
+
+    from .bf_paper import _herm, _solve
+
+    Q, J = prob.Q, prob.J
+    if (Q, J) not in _JOINT_SDP:
+        S = cp.Variable((Q, Q), hermitian=True)
+        Bs = [cp.Parameter((Q, Q), hermitian=True) for _ in range(J)]
+        t = cp.Parameter(J, nonneg=True)
+        margin = cp.Variable()
+        cons = [S >> 0, cp.real(cp.trace(S)) <= 1.0]
+        cons += [cp.real(cp.trace(Bs[j] @ S)) >= t[j] * (1 + margin) for j in range(J)]
+        _JOINT_SDP[(Q, J)] = (cp.Problem(cp.Maximize(margin), cons + [margin <= 1.0]), Bs, t)
+    problem, Bs, t = _JOINT_SDP[(Q, J)]
+    nb = np.sum(np.abs(prob.b) ** 2, axis=1)
+    for j in range(J):
+        bj = prob.b[j] / np.sqrt(nb[j])
+        Bs[j].value = _herm(np.outer(bj, bj.conj()))
+    # needed b_j^H S b_j / ||b_j||^2 (units of P_max): gamma / (G_p alpha_s^2 ||b_j||^4)
+    t.value = prob.gamma_sens / (prob.gp * prob.alpha_s**2 * nb**2)
+    if not _solve(problem, log, "sensing-certificate"):
+        return ""
+    if problem.value is not None and problem.value < -1e-6:
+        return (f"no transmit covariance within P_max gives all {J} locations their sensing SINR even without "
+                f"clutter and the DL QoS (relaxation SDP: every location at most {100 * (1 + problem.value):.1f} % "
+                f"of what it needs)")
+    return ""
+
+
 def _sensing_point(prob: SlotProblem, x: VectorBeams) -> VectorBeams:
     """Where to linearise (12a) so that a point with too little sensing power can gain it.
 
@@ -401,6 +442,10 @@ def phase_one(prob: SlotProblem, log: Log, start: VectorBeams | None = None):
             if ok:
                 return y, True
         x = y
+        joint = joint_sensing_certificate(prob, log)
+        if joint:
+            log.certified, log.certificate = True, joint
+            return x, False
     log.certified, log.certificate = False, ("phase 1 found no point meeting every QoS "
                                              "(its convex inner approximation of (12a) stalled)")
     return x, prob.state(x).feasible

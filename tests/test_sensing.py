@@ -162,3 +162,40 @@ def test_sensing_bound_certificate_is_a_true_upper_bound(radar):
     bm = at.Beams.from_vectors(np.sqrt(p.pmax_w) * np.r_[[b], np.zeros((p.K - 1, p.Q))], np.tile(b, (p.K, 1)),
                                np.zeros((1, p.Q)), [b])
     assert at.evaluate(one, q, bm, 1).sinr_sens[0] == pytest.approx(prob.gp * prob.alpha_s[0] ** 2 * p.Q**2, rel=1e-9)
+
+
+
+def test_joint_sensing_certificate_sees_what_each_location_alone_does_not():
+    """Two sensing locations at orthogonal elevations, each reachable alone (the harder with 90 % of P_max),
+    but together they need ~130 % of it: only the joint relaxation sees that."""
+    from aisac_teach.bf_fast import Log, joint_sensing_certificate, sensing_bound_certificate
+
+    H, Q = 300.0, 12
+    cos0 = H / np.hypot(H, 150.0)
+    cos1 = cos0 - 2.0 / Q  # b_0 and b_1 exactly orthogonal: Q (cos0 - cos1) / 2 = 1
+    r1 = np.sqrt((H / cos1) ** 2 - H**2)
+    base = at.SystemParams.paper(sensing_model="radar", altitude_m=H,
+                                 sensing_locations=((675.0, 525.0), (525.0, 525.0 + r1)))
+    q = (525.0, 525.0)
+
+    def prob_at(pmax_dbm):
+        sc = at.Scenario.paper(params=dataclasses.replace(base, pmax_dbm=pmax_dbm))
+        return SlotProblem.at(sc, q, 1)
+
+    prob = prob_at(base.pmax_dbm)
+    nb = np.sum(np.abs(prob.b) ** 2, axis=1)
+    share = prob.gamma_sens / (prob.gp * prob.alpha_s**2 * nb**2)  # of P_max, clutter-free, all on b_j
+    assert abs(prob.b[0].conj() @ prob.b[1]) / np.sqrt(nb[0] * nb[1]) < 1e-9
+    assert 1.1 < share.sum() / share.max() * 0.9 < 1.5
+    tight = prob_at(base.pmax_dbm + 10 * np.log10(share.max() / 0.9))  # the harder location needs 90 %
+    assert sensing_bound_certificate(tight) == []  # each alone is possible
+    assert joint_sensing_certificate(tight, Log())  # both at once are not
+    with pytest.raises(at.InfeasibleError) as err:
+        sc = at.Scenario.paper(params=tight.params)
+        at.optimize_beamforming(sc, q, 1, "fast")
+    assert err.value.certified is True
+    # a relaxation: it never certifies a slot where beams meet (P1a) (with 4x the power both fit)
+    roomy = prob_at(base.pmax_dbm + 10 * np.log10(share.max() / 0.9) + 6.0)
+    assert joint_sensing_certificate(roomy, Log()) == ""
+    res = at.optimize_beamforming(at.Scenario.paper(params=roomy.params), q, 1, "fast", allow_infeasible=True)
+    assert res.feasible

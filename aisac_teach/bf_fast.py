@@ -55,6 +55,7 @@ class Log:
         self.socp_solves = 0
         self.closed_form_steps = 0
         self.notes: list[str] = []
+        self.blocked = False  # the last closed-form ascent stopped at a constraint
         # set when no feasible point is returned: True = proven infeasible, False = not found
         self.certified: bool | None = None
         self.certificate = ""
@@ -506,6 +507,7 @@ def ascend(prob: SlotProblem, x: VectorBeams, log: Log, max_iter: int, tol: floa
         if not st_c.feasible:
             used_socp = True
             if not allow_socp:
+                log.blocked = True  # stopped by a constraint, not by convergence
                 break
             need_sensing = need_sensing or bool(prob.psi and np.any(st_c.slack[-prob.J:] < 0))
             res = socp_wstep(prob, x_r, log, mode="surrogate", sensing=need_sensing)
@@ -531,7 +533,7 @@ def ascend(prob: SlotProblem, x: VectorBeams, log: Log, max_iter: int, tol: floa
 
 
 def solve_fast(prob: SlotProblem, rng=None, n_explore: int = 2048, n_local: int = 20, polish_iter: int = 40,
-               fallback_iter: int = 60, tol: float = 1e-7, socp_tol: float = 1e-5):
+               fallback_iter: int = 60, tol: float = 1e-7, socp_tol: float = 1e-5, constrained_iter: int = 20):
     """The fast optimiser: dual-uplink search, closed-form receivers, echo-aware polish, SOCP fallback.
 
     1. :func:`aisac_teach.dual.search_dual` finds the best DL beams of the
@@ -566,7 +568,11 @@ def solve_fast(prob: SlotProblem, rng=None, n_explore: int = 2048, n_local: int 
         hist = [prob.state(x).objective_nats]
         if prob.psi and prob.state(x).feasible:
             hist = []
+            log.blocked = False
             x = ascend(prob, x, log, polish_iter, tol, hist, allow_socp=False)
+            if log.blocked:
+                # a closed-form step would break (P1a) or the echo QoS: go on along the constraint
+                x = ascend(prob, x, log, constrained_iter, tol, hist, allow_socp=True, socp_tol=socp_tol)
         st = prob.state(x)
         if st.feasible and (best is None or st.objective_nats > prob.state(best).objective_nats):
             best, best_hist = x, hist

@@ -18,9 +18,10 @@ import time
 import numpy as np
 
 from .problem import SlotProblem
-from .result import MethodOutput
+from .result import MethodOutput, certification
 from .sdr import matched_vector
-from .steps import Log, initial_beams, phase_one, update_receivers
+from .feasibility import phase_one
+from .steps import Log, initial_beams, update_receivers
 
 __all__ = ["solve_paper"]
 
@@ -94,7 +95,8 @@ def solve_paper(prob: SlotProblem, *, rng=None, outer_iter: int = 3, w_iter: int
         x, ok = rzf, True
     if not ok:
         log.wall_time_s = time.perf_counter() - t0
-        return MethodOutput(x=None, log=log, closest=x, rank_one=ratios, recovery=RECOVERY)
+        return MethodOutput(x=None, log=log, closest=x, rank_one=ratios, recovery=RECOVERY,
+                            **certification(prob, log, None))
     history = [prob.state(x).objective_nats]
 
     def over():

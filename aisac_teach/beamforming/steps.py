@@ -57,7 +57,7 @@ class Log:
         self.socp_solves = 0
         self.closed_form_steps = 0
         self.notes: list[str] = []
-        self.blocked = False  # the last closed-form ascent stopped at a constraint
+        self.blocked = False  # the last closed-form ascent stopped at (P1a) or the echo QoS
         # set by phase 1 when it returns no feasible point: True = proven infeasible, False = not found
         self.certified: bool | None = None
         self.certificate = ""
@@ -294,8 +294,8 @@ def ascend(prob: SlotProblem, x: VectorBeams, log: Log | None = None, max_iter: 
     Each step is the closed-form maximiser of the quadratic-transform surrogate
     when it meets every constraint; otherwise (``allow_socp``) the constrained
     surrogate step as an SOCP (over-relaxed along its direction when that stays
-    feasible and better), else the ascent stops and sets ``log.blocked`` (stopped by
-    a constraint, not by convergence).  A step is kept only if the true objective
+    feasible and better), else the ascent stops, setting ``log.blocked`` when the
+    constraint it stopped at is the sensing QoS (P1a) or the echo QoS (12c).  A step is kept only if the true objective
     does not decrease, so the history is monotone.  Stops after ``max_iter`` steps or
     when a step gains at most ``tol`` (relative), or at most ``socp_tol`` (default
     ``tol``) when the step needed the SOCP: each SOCP costs as much as hundreds of
@@ -327,7 +327,12 @@ def ascend(prob: SlotProblem, x: VectorBeams, log: Log | None = None, max_iter: 
         if not st_c.feasible:
             used_socp = True
             if not allow_socp:
-                log.blocked = True  # stopped by a constraint, not by convergence
+                # stopped by a constraint, not by convergence; ``blocked`` (what makes ``solve_fast`` go on
+                # with constrained SOCP steps) only for (P1a) and the echo QoS: at a DL or UL floor the SOCP
+                # steps of the polish gain nothing measurable (cell (10, 10): 3 SOCPs, +0 nats)
+                bad = st_c.slack < -1e-7
+                log.blocked = bool(prob.psi and bad[-prob.J:].any()) or bool(prob.echo_qos and
+                                                                             bad[prob.K:2 * prob.K].any())
                 break
             need_sensing = need_sensing or bool(prob.psi and np.any(st_c.slack[-prob.J:] < 0))
             res = socp_wstep(prob, x_r, log, mode="surrogate", sensing=need_sensing)

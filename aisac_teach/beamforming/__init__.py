@@ -4,7 +4,9 @@ Layout of this package (the algorithm layer; it imports only the model modules):
 
 * :mod:`.problem`: one slot's problem in scaled units (:class:`SlotProblem`, :class:`VectorBeams`);
 * :mod:`.steps`: the teaching steps shared by the methods (receivers, LDT/QT auxiliaries,
-  W steps, phase 1, the ascent);
+  W steps, the ascent);
+* :mod:`.feasibility`: phase 1 (a feasible start, sensing-aware) and the infeasibility
+  certificates (DL power, UL combiners, the sensing bounds);
 * :mod:`.fp`, :mod:`.sdr`, :mod:`.receivers`, :mod:`.dual`, :mod:`.socp`: the transforms,
   the SDR tools, the closed-form receivers, the uplink-downlink duality, the SOCP W step;
 * :mod:`.paper` (Alg. 4 with SDPs) and :mod:`.fast` (the same problem, fastest exact means):
@@ -34,7 +36,8 @@ from .qos import psi0_rescue
 from .paper import solve_paper
 from .problem import SlotProblem, SlotState, VectorBeams
 from .result import BeamformingResult, MethodOutput, build_result
-from .steps import Log, ascend, closed_form_wstep, fp_auxiliaries, initial_beams, phase_one, socp_wstep, update_receivers
+from .feasibility import joint_sensing_certificate, phase_one, restore_feasibility, sensing_bound_certificate
+from .steps import Log, ascend, closed_form_wstep, fp_auxiliaries, initial_beams, socp_wstep, update_receivers
 
 __all__ = [
     "BASELINES",
@@ -54,9 +57,13 @@ __all__ = [
     "closed_form_wstep",
     "fp_auxiliaries",
     "initial_beams",
-    "phase_one",
     "socp_wstep",
     "update_receivers",
+    # phase 1 and certificates (aisac_teach.beamforming.feasibility)
+    "joint_sensing_certificate",
+    "phase_one",
+    "restore_feasibility",
+    "sensing_bound_certificate",
 ]
 
 #: Beamforming methods: name -> ``method(prob: SlotProblem, *, rng: numpy.random.Generator, **options)
@@ -126,7 +133,9 @@ def optimize_beamforming(
         Unknown method, invalid psi, or ``q`` not a finite point inside the area
         (:func:`aisac_teach.channels.channels`).
     InfeasibleError
-        The slot is infeasible and ``allow_infeasible`` is False.
+        The slot is infeasible and ``allow_infeasible`` is False.  Its
+        ``certified`` is True when infeasibility is proven (``certificate`` says
+        how), False when the method only found no feasible point.
     """
     psi = _check_psi(psi)
     check_method(method)

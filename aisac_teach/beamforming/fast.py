@@ -12,11 +12,20 @@ The same problem as the paper's Alg. 4, computed differently:
   maximiser is closed form, ``w_k = (Phi + mu I)^{-1} beta_k`` with ``mu`` set by
   bisection on the power budget; when a QoS constraint binds, the same step is
   an SOCP compiled once (:mod:`aisac_teach.beamforming.socp`);
-* dedicated sensing beams R stay zero unless the sensing QoS needs them: they
-  add DL interference and echo and carry no data, so with the sensing
-  constraint slack the optimum has R = 0;
-* when no candidate meets every QoS (e.g. ``ul_qos='echo'``), a phase-1 SOCP
-  finds a feasible point and the constrained QT ascent climbs from it;
+* the sensing QoS (P1a) is a constraint, never slack hoped for: every SOCP step
+  keeps it through its tangent (:func:`aisac_teach.beamforming.steps.socp_wstep`), so a
+  feasible point stays feasible; dedicated sensing beams R enter the SOCP steps and stay
+  zero where steering the DL beams is cheaper (they carry no data and add DL
+  interference and echo); when a closed-form polish step would break (P1a) or the echo
+  QoS, up to ``constrained_iter`` constrained SOCP steps continue along the constraint;
+* when no candidate meets every QoS (the DL-optimal beams under-sense with
+  ``sensing_model='radar'``, or null the sensing directions to kill the echo with
+  ``ul_qos='echo'``), phase 1 (:mod:`aisac_teach.beamforming.feasibility`) first tests
+  what can be certified (least DL power > P_max, the MVDR UL combiners below the floor,
+  the sensing bound), then restores feasibility by a convex-concave sequence of phase-1
+  SOCPs, and the constrained QT ascent climbs from the point it finds.  An infeasible
+  slot says whether that is proven (``MethodOutput.certified_infeasible``) or only
+  "not found" (``MethodOutput.certificate`` says why);
 * every step is accepted only if the true objective does not decrease and all
   constraints still hold, so the objective is monotone.
 """
@@ -28,8 +37,9 @@ import time
 import numpy as np
 
 from .problem import SlotProblem
-from .result import MethodOutput
-from .steps import Log, ascend, initial_beams, phase_one, update_receivers
+from .result import MethodOutput, certification
+from .feasibility import phase_one
+from .steps import Log, ascend, initial_beams, update_receivers
 
 __all__ = ["solve_fast"]
 
@@ -38,16 +48,21 @@ RECOVERY = "none needed: beams are optimised as vectors"
 
 
 def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 2048, n_local: int = 20, polish_iter: int = 40,
-               fallback_iter: int = 60, tol: float = 1e-7) -> MethodOutput:
+               fallback_iter: int = 60, tol: float = 1e-7, socp_tol: float = 1e-5,
+               constrained_iter: int = 20) -> MethodOutput:
     """The fast optimiser: dual-uplink search, closed-form receivers, echo-aware polish, SOCP fallback.
 
     1. :func:`aisac_teach.beamforming.dual.search_dual` finds the best DL beams of the
        echo-free problem from many starts (exact structure for psi = 0).
     2. V, U by their closed forms; with psi = 1 the quadratic-transform ascent
        (closed-form steps, which price the echo exactly) polishes each of the best
-       three candidates.
-    3. If no candidate meets every QoS (e.g. ``ul_qos='echo'``), a phase-1 SOCP
-       finds a feasible point and the constrained ascent (SOCP steps) climbs from it.
+       three candidates; when it stops at (P1a) or the echo QoS (not at convergence),
+       up to ``constrained_iter`` constrained SOCP steps follow (stopping at a relative
+       gain of ``socp_tol``).
+    3. If no candidate meets every QoS, phase 1
+       (:func:`aisac_teach.beamforming.feasibility.phase_one`, from the best dual-search
+       beams and from the least-power point) finds a feasible point and the constrained
+       ascent (SOCP steps) climbs from it, or certifies that none exists.
 
     ``rng`` (a ``numpy.random.Generator``; default ``default_rng(0)``) draws the
     dual search's random starts.
@@ -56,7 +71,8 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 2048, n_local: i
     -------
     MethodOutput
         ``x`` None when no feasible point was found; ``closest`` is then the last
-        point tried (for reporting which constraints fail).
+        point tried (for reporting which constraints fail), ``certified_infeasible``
+        whether phase 1 proved that none exists and ``certificate`` how (or why it stopped).
     """
     from .dual import search_dual
 
@@ -77,16 +93,26 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 2048, n_local: i
         x = update_receivers(prob, x)
         hist = [prob.state(x).objective_nats]
         if prob.psi and prob.state(x).feasible:
+            log.blocked = False
             x, hist = ascend(prob, x, log, polish_iter, tol, allow_socp=False)
+            if log.blocked:
+                # a closed-form step would break (P1a) or the echo QoS: go on along the constraint
+                x, more = ascend(prob, x, log, constrained_iter, tol, allow_socp=True, socp_tol=socp_tol)
+                hist = hist + more
         st = prob.state(x)
         if st.feasible and (best is None or st.objective_nats > prob.state(best).objective_nats):
             best, best_hist = x, hist
     closest = None
     if best is None:
         log.notes.append("no dual-search candidate met every QoS: phase 1 and the constrained ascent")
-        x0, ok = phase_one(prob, log)
+        start = None
+        if found:
+            start = base.copy()
+            start.w, start.r = found[0][1], np.zeros_like(base.r)
+            start = update_receivers(prob, start)
+        x0, ok = phase_one(prob, log, start=start)
         if ok:
-            best, best_hist = ascend(prob, x0, log, fallback_iter, tol, allow_socp=True)
+            best, best_hist = ascend(prob, x0, log, fallback_iter, tol, allow_socp=True, socp_tol=socp_tol)
         else:
             closest = x0
             if closest is None and found:
@@ -96,4 +122,5 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 2048, n_local: i
             elif closest is None:
                 closest = base
     log.wall_time_s = time.perf_counter() - t0
-    return MethodOutput(x=best, history_nats=best_hist, log=log, closest=closest, recovery=RECOVERY)
+    return MethodOutput(x=best, history_nats=best_hist, log=log, closest=closest, recovery=RECOVERY,
+                        **certification(prob, log, best))

@@ -332,6 +332,7 @@ def solve_certified(prob: SlotProblem, *, rng=None, tol: float = 1e-3, time_limi
         closest = g.x if g.x is not None else initial_beams(prob, "rzf")
         failed = [n for n in g.notes if n.startswith("(P1")] or ["(P1b) infeasible"]
         log.notes[:0] = failed
-        return MethodOutput(x=None, log=log, closest=closest, recovery=recovery, certified_infeasible=True)
+        return MethodOutput(x=None, log=log, closest=closest, recovery=recovery, certified_infeasible=True,
+                            certificate="; ".join(failed))
     return MethodOutput(x=g.x, history_nats=[g.lower_nats], log=log, recovery=recovery,
                         upper_bound_nats=g.upper_nats)

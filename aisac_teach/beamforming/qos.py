@@ -260,14 +260,16 @@ def psi0_rescue(prob: SlotProblem, out: MethodOutput) -> MethodOutput:
         log.notes.insert(0, "(P1b) certified infeasible: dual-uplink powers summing to "
                          f"{np.sum(cert):.6g} x P_max prove that the DL floors need more than P_max")
         return MethodOutput(x=None, log=log, closest=out.closest, rank_one=out.rank_one, recovery=out.recovery,
-                            certified_infeasible=True)
+                            certified_infeasible=True, certificate=log.notes[0])
     x0 = _assemble(prob, cert, v)
     if not np.all(sinr_ul >= prob.gamma_ul * (1 - 1e-9)):
         log.notes.insert(0, "(P1c) certified infeasible: the MVDR combiners maximise every UL SINR and miss the floor")
         return MethodOutput(x=None, log=log, closest=x0 if out.closest is None else out.closest,
-                            rank_one=out.rank_one, recovery=out.recovery, certified_infeasible=True)
+                            rank_one=out.rank_one, recovery=out.recovery, certified_infeasible=True,
+                            certificate=log.notes[0])
     log.notes.append("the search found no feasible point; the exact psi = 0 test found one and the ascent starts there")
     if not prob.state(x0).feasible:  # rounding at the boundary: report, do not certify
-        return MethodOutput(x=None, log=log, closest=x0, rank_one=out.rank_one, recovery=out.recovery)
+        return MethodOutput(x=None, log=log, closest=x0, rank_one=out.rank_one, recovery=out.recovery,
+                            certificate=out.certificate)
     x, hist = ascend(prob, x0, log, 60, 1e-7, allow_socp=True)
     return MethodOutput(x=x, history_nats=hist, log=log, rank_one=out.rank_one, recovery=out.recovery)

@@ -18,7 +18,7 @@ from ..metrics import Beams, Metrics, evaluate_channels
 from .problem import SlotProblem, VectorBeams
 from .steps import Log
 
-__all__ = ["BeamformingResult", "MethodOutput", "build_result"]
+__all__ = ["BeamformingResult", "MethodOutput", "build_result", "certification"]
 
 
 def _no_ratios() -> dict:
@@ -49,8 +49,12 @@ class MethodOutput:
         A certified upper bound on the slot objective (nats), for methods that prove one
         (``"global"``); None otherwise.
     certified_infeasible : bool
-        ``x`` is None because no feasible point exists (proved; the certificate is the first
-        note), not merely because none was found.
+        ``x`` is None because no feasible point exists (proved by ``certificate``), not merely
+        because none was found.
+    certificate : str
+        When ``x`` is None: what proves infeasibility (``certified_infeasible``), or why the
+        search stopped ("not found").  :func:`build_result` hands both to the
+        :class:`~aisac_teach.InfeasibleError` it raises (``certified``, ``certificate``).
     """
 
     x: VectorBeams | None
@@ -61,6 +65,21 @@ class MethodOutput:
     recovery: str = ""
     upper_bound_nats: float | None = None
     certified_infeasible: bool = False
+    certificate: str = ""
+
+
+def certification(prob: SlotProblem, log: Log, x) -> dict:
+    """``certified_infeasible`` and ``certificate`` of a method's output from what phase 1 left in ``log``.
+
+    Phase 1 (:func:`aisac_teach.beamforming.feasibility.phase_one`) records whether its failure
+    is proven (``log.certified``) and how (``log.certificate``).  With psi = 0 its verdict is
+    passed on as "not found" only: :func:`aisac_teach.optimize_beamforming` then decides the
+    psi = 0 QoS exactly (:func:`aisac_teach.beamforming.qos.psi0_rescue`, Yates' test), which is
+    stronger than a conic solver's status or tolerance.  Empty when ``x`` is feasible (not None).
+    """
+    if x is not None:
+        return {}
+    return {"certified_infeasible": bool(prob.psi and log.certified is True), "certificate": log.certificate}
 
 
 @dataclass(frozen=True)
@@ -128,24 +147,28 @@ def build_result(prob: SlotProblem, method: str, out: MethodOutput, t0: float,
     ------
     InfeasibleError
         No feasible point and ``allow_infeasible`` is False (naming the failed constraints), or
-        no point at all (the DL QoS (P1b) has no solution at any power).
+        no point at all (the DL QoS (P1b) has no solution at any power).  Its ``certified`` is
+        the output's ``certified_infeasible`` (False when a method's point fails the exact
+        check) and its ``certificate`` the output's ``certificate``.
     """
     if not isinstance(out, MethodOutput):
         raise ValueError(f"beamforming method {method!r} must return a MethodOutput, got {type(out).__name__}")
     log = out.log
+    certified = bool(out.x is None and out.certified_infeasible)
+    certificate = (out.certificate or (log.notes[0] if certified and log.notes else "")) if out.x is None else ""
     if out.x is None:
         if out.closest is None:
-            raise InfeasibleError(["(P1b) no DL beams meet the DL QoS at any power"] + log.notes)
-        if out.certified_infeasible and not allow_infeasible:
-            viol = evaluate_channels(prob.params, prob.ch, prob.to_beams(out.closest), prob.psi).violations
-            raise InfeasibleError([log.notes[0], *viol])
+            raise InfeasibleError(["(P1b) no DL beams meet the DL QoS at any power"] + log.notes,
+                                  certified=certified, certificate=certificate)
         x, history_nats = out.closest, []
     else:
         x, history_nats = out.x, out.history_nats
     beams = prob.to_beams(x)
     metrics = evaluate_channels(prob.params, prob.ch, beams, prob.psi)
-    if not metrics.feasible and not allow_infeasible:
-        raise InfeasibleError(metrics.violations)
+    if (certified or not metrics.feasible) and not allow_infeasible:
+        raise InfeasibleError(metrics.violations, certified=certified,
+                              certificate=certificate or ("the method found no feasible point" if out.x is None
+                                                          else "the method's point fails the exact check"))
     hist = np.asarray(history_nats, float) / np.log(2.0)
     upper = gap = None
     if out.upper_bound_nats is not None and out.x is not None:

@@ -10,9 +10,15 @@ Each step is one update of Alg. 4 in the scaled units of :mod:`aisac_teach.beamf
   concave surrogate of the W-dependent objective;
 * :func:`closed_form_wstep`: the maximiser of that surrogate under the power budget;
 * :func:`socp_wstep`: the same step with the QoS constraints, as an SOCP;
-* :func:`initial_beams`, :func:`phase_one`: simple starts and a feasible start;
+* :func:`initial_beams`: simple starts (the feasible start, phase 1, is in
+  :mod:`aisac_teach.beamforming.feasibility`);
 * :func:`ascend`: the alternation of receivers and QT W steps (Alg. 2's update),
   returning the point and its objective history.
+
+The sensing QoS (P1a) is a constraint of every SOCP step, never slack hoped for: with the
+combiners U fixed it reads ``G_p a_jj s_j >= gamma (sum_{i != j} a_ji s_i + ||u_j||^2)`` with
+``s_i = b_i^H S b_i``, a ratio of quadratic forms in the beams; each SOCP step keeps it through
+its tangent (a global lower bound of the convex ``s_j``), so a feasible point stays feasible.
 
 Steps return values; the optional :class:`Log` only collects diagnostics (solver
 statuses, retries, notes) that a result reports.
@@ -31,7 +37,6 @@ __all__ = [
     "closed_form_wstep",
     "fp_auxiliaries",
     "initial_beams",
-    "phase_one",
     "socp_wstep",
     "update_receivers",
 ]
@@ -52,6 +57,10 @@ class Log:
         self.socp_solves = 0
         self.closed_form_steps = 0
         self.notes: list[str] = []
+        self.blocked = False  # the last closed-form ascent stopped at (P1a) or the echo QoS
+        # set by phase 1 when it returns no feasible point: True = proven infeasible, False = not found
+        self.certified: bool | None = None
+        self.certificate = ""
 
 
 # ----------------------------------------------------------------------------
@@ -168,15 +177,23 @@ def _echo_F(prob: SlotProblem, x: VectorBeams):
     return [np.sqrt(m[k] / budget[k])[:, None] * prob.b.conj() for k in range(prob.K)]
 
 
-def _sensing_data(prob: SlotProblem, x: VectorBeams):
-    """Linearised sensing constraints (12a) at x, each row scaled by its current numerator."""
+def _sensing_data(prob: SlotProblem, x: VectorBeams, point: VectorBeams | None = None):
+    """Linearised sensing constraints (12a) with x's combiners U, each row scaled by its numerator.
+
+    With U fixed, SINR_j >= gamma is ``G_p a_jj s_j >= gamma (sum_{i != j} a_ji s_i + ||u_j||^2)``
+    with ``s_i = sum_k |b_i^H w_k|^2 + |b_i^H r_i|^2`` convex quadratics: the right side is
+    convex, the left is replaced by its tangent at ``point`` (default x), a global lower
+    bound, so the constraint becomes convex and any point meeting it meets (12a).
+    """
+    point = x if point is None else point
     J, K = prob.J, prob.K
     ub = np.abs(x.u.conj() @ prob.b.T) ** 2  # |u_j^H b_i|^2
+    un = np.sum(np.abs(x.u) ** 2, axis=1)
     C, Cr, N, const = [], [], [], np.zeros(J)
     for j in range(J):
         g = np.sqrt(prob.gp * ub[j, j]) * prob.alpha_s[j] * prob.b[j]
-        gw = g.conj() @ x.w.T  # g^H w_k
-        gr = g.conj() @ x.r[j]
+        gw = g.conj() @ point.w.T  # g^H w_k at the linearisation point
+        gr = g.conj() @ point.r[j]
         num0 = float(np.sum(np.abs(gw) ** 2) + np.abs(gr) ** 2)
         sc = 1.0 / max(num0, 1.0)
         C.append(sc * gw.conj()[:, None] * g.conj()[None, :])
@@ -184,15 +201,18 @@ def _sensing_data(prob: SlotProblem, x: VectorBeams):
         n = prob.gamma_sens * ub[j] * prob.alpha_s**2
         n[j] = 0.0
         N.append(np.sqrt(sc * n)[:, None] * prob.b.conj())
-        const[j] = sc * (-num0 - prob.gamma_sens)
+        const[j] = sc * (-num0 - prob.gamma_sens * un[j])
     return C, Cr, N, const
 
 
 def socp_wstep(prob: SlotProblem, x: VectorBeams, log: Log | None = None, mode="surrogate", sensing=False,
-               echo=None):
+               echo=None, point: VectorBeams | None = None):
     """One W (and R) step as an SOCP; returns ``(vectors, value)`` or None (log records the status).
 
-    ``echo`` (default: the slot's reading) includes the echo QoS cones of (12c).
+    ``mode``: ``"surrogate"``, ``"minpower"``, ``"minecho"`` or ``"phase1"`` (see
+    :class:`aisac_teach.beamforming.socp.WStepSOCP`).  ``echo`` (default: the slot's reading)
+    includes the echo QoS cones of (12c); ``point`` is where the sensing constraints are
+    linearised (default x).
     """
     log = Log() if log is None else log
     echo = prob.echo_qos if echo is None else echo
@@ -206,7 +226,7 @@ def socp_wstep(prob: SlotProblem, x: VectorBeams, log: Log | None = None, mode="
         ev, U = np.linalg.eigh(Phi)
         kw = dict(beta=beta, L=U * np.sqrt(ev.clip(min=0))[None, :])
     if sensing:
-        kw["sensing_data"] = _sensing_data(prob, x)
+        kw["sensing_data"] = _sensing_data(prob, x, point)
     from .socp import get_wstep  # at first use: cvxpy takes seconds to import, most steps need none
 
     solver = get_wstep(prob.K, prob.Q, prob.J, prob.psi, mode, echo, sensing)
@@ -222,7 +242,7 @@ def socp_wstep(prob: SlotProblem, x: VectorBeams, log: Log | None = None, mode="
 
 
 # ----------------------------------------------------------------------------
-# phase 1: a feasible start
+# starts
 
 
 def initial_beams(prob: SlotProblem, kind: str) -> VectorBeams:
@@ -242,62 +262,44 @@ def initial_beams(prob: SlotProblem, kind: str) -> VectorBeams:
     return x
 
 
-def phase_one(prob: SlotProblem, log: Log | None = None):
-    """A point meeting every QoS and the power budget: returns ``(VectorBeams or None, feasible)``.
-
-    The least-power DL beams that meet (12b) come first (an SOCP); with
-    psi = 0 or ``ul_qos='clean'`` the UL QoS depends on V alone and the closed-form
-    combiners are the best any V can do.  ``ul_qos='echo'`` with psi = 1:
-    alternate the least worst echo-to-budget ratio (an SOCP) with the closed-form
-    combiners.  Sensing (psi = 1): the MVDR combiners give each location its best
-    SINR; if (12a) still fails, a few linearised-sensing steps are tried (best
-    effort: in this model the reflected DL beams alone exceed the sensing
-    threshold by tens of dB).  When no feasible point is found, the last point
-    is returned so that the caller can report which constraints fail.
-    """
-    log = Log() if log is None else log
-    x = initial_beams(prob, "mrt")
-    res = socp_wstep(prob, x, log, mode="minpower", echo=False)
-    if res is None:
-        log.notes.append("phase 1: the DL QoS (12b) has no solution at any power")
-        return None, False
-    x = update_receivers(prob, res[0])
-    power = float(np.sum(np.abs(x.w) ** 2))
-    if power > 1.0 + 1e-9:
-        log.notes.append(f"phase 1: the DL QoS (12b) needs {power:.4g} x P_max")
-        return x, False
-    if prob.echo_qos:
-        for _ in range(8):
-            if prob.state(x).feasible:
-                break
-            res = socp_wstep(prob, x, log, mode="minecho")
-            if res is None:
-                break
-            x = update_receivers(prob, res[0])
-    if prob.psi:
-        for _ in range(5):
-            if np.all(prob.state(x).slack[-prob.J:] >= -1e-7):
-                break
-            res = socp_wstep(prob, x, log, mode="surrogate", sensing=True)
-            if res is None:
-                break
-            x = update_receivers(prob, res[0])
-    return x, prob.state(x).feasible
-
-
 # ----------------------------------------------------------------------------
 # the ascent
 
 
+def _extrapolate(prob: SlotProblem, x: VectorBeams, y: VectorBeams, factors=(8.0, 4.0, 2.0)) -> VectorBeams:
+    """Longest step ``x + t (y - x)`` (t in ``factors``, else y) that meets every constraint and beats y.
+
+    Near a binding constraint the MM steps of the constrained ascent creep (each
+    SOCP step moves a little along the constraint); over-relaxing the step along
+    the same direction costs one state evaluation per trial, and a trial is kept
+    only if it is feasible and better, so the ascent stays monotone and feasible.
+    """
+    st_y = prob.state(y)
+    if not st_y.feasible:
+        return y
+    for t in factors:
+        z = y.copy()
+        z.w = x.w + t * (y.w - x.w)
+        z.r = x.r + t * (y.r - x.r)
+        st = prob.state(z)
+        if st.feasible and st.objective_nats > st_y.objective_nats:
+            return z
+    return y
+
+
 def ascend(prob: SlotProblem, x: VectorBeams, log: Log | None = None, max_iter: int = 40, tol: float = 1e-7,
-           allow_socp: bool = True) -> tuple[VectorBeams, list]:
+           allow_socp: bool = True, socp_tol: float | None = None) -> tuple[VectorBeams, list]:
     """Alternate closed-form receivers and QT W steps (Alg. 2's update) from a feasible x.
 
     Each step is the closed-form maximiser of the quadratic-transform surrogate
     when it meets every constraint; otherwise (``allow_socp``) the constrained
-    surrogate step as an SOCP, else the ascent stops.  A step is kept only if the
-    true objective does not decrease, so the history is monotone.  Stops after
-    ``max_iter`` steps or when a step gains at most ``tol`` (relative).
+    surrogate step as an SOCP (over-relaxed along its direction when that stays
+    feasible and better), else the ascent stops, setting ``log.blocked`` when the
+    constraint it stopped at is the sensing QoS (P1a) or the echo QoS (12c).  A step is kept only if the true objective
+    does not decrease, so the history is monotone.  Stops after ``max_iter`` steps or
+    when a step gains at most ``tol`` (relative), or at most ``socp_tol`` (default
+    ``tol``) when the step needed the SOCP: each SOCP costs as much as hundreds of
+    closed-form steps, and near a binding constraint the MM steps creep.
 
     Returns
     -------
@@ -307,6 +309,7 @@ def ascend(prob: SlotProblem, x: VectorBeams, log: Log | None = None, max_iter: 
         The objective (nats) at the start and after every accepted step.
     """
     log = Log() if log is None else log
+    socp_tol = tol if socp_tol is None else socp_tol
     history = []
     st = prob.state(x)
     obj = st.objective_nats
@@ -320,15 +323,23 @@ def ascend(prob: SlotProblem, x: VectorBeams, log: Log | None = None, max_iter: 
         cand.r = np.zeros_like(x_r.r)
         log.closed_form_steps += 1
         st_c = prob.state(cand)
+        used_socp = False
         if not st_c.feasible:
+            used_socp = True
             if not allow_socp:
+                # stopped by a constraint, not by convergence; ``blocked`` (what makes ``solve_fast`` go on
+                # with constrained SOCP steps) only for (P1a) and the echo QoS: at a DL or UL floor the SOCP
+                # steps of the polish gain nothing measurable (cell (10, 10): 3 SOCPs, +0 nats)
+                bad = st_c.slack < -1e-7
+                log.blocked = bool(prob.psi and bad[-prob.J:].any()) or bool(prob.echo_qos and
+                                                                             bad[prob.K:2 * prob.K].any())
                 break
             need_sensing = need_sensing or bool(prob.psi and np.any(st_c.slack[-prob.J:] < 0))
             res = socp_wstep(prob, x_r, log, mode="surrogate", sensing=need_sensing)
             if res is None:
                 log.retries += 1
                 break
-            cand = res[0]
+            cand = _extrapolate(prob, x_r, res[0])
             st_c = prob.state(cand)
         st_r = prob.state(x_r)
         base = st_r.objective_nats if st_r.feasible else obj
@@ -339,7 +350,7 @@ def ascend(prob: SlotProblem, x: VectorBeams, log: Log | None = None, max_iter: 
         else:
             break
         history.append(new)
-        done = new - obj <= tol * max(abs(obj), 1.0)
+        done = new - obj <= (socp_tol if used_socp else tol) * max(abs(obj), 1.0)
         obj = new
         if done:
             break

@@ -21,7 +21,7 @@ from scipy.optimize import minimize
 
 from .slot import SlotProblem, VectorBeams
 
-__all__ = ["dual_ul_sinr", "dl_powers", "search_dual"]
+__all__ = ["dual_ul_sinr", "dl_powers", "search_dual", "search_dual_slsqp", "balanced_dual_powers"]
 
 
 # ----------------------------------------------------------------------------
@@ -63,8 +63,8 @@ def _softmax(t):
     return e / e.sum(axis=-1, keepdims=True)
 
 
-def search_dual(prob: SlotProblem, rng, n_explore: int = 256, n_local: int = 3, maxiter: int = 300):
-    """Best DL beams for psi = 0 via the dual uplink: explore, then SLSQP from the best starts.
+def search_dual_slsqp(prob: SlotProblem, rng, n_explore: int = 256, n_local: int = 3, maxiter: int = 300):
+    """The previous search (kept as the reference of tests and benchmarks): explore, then SLSQP per start.
 
     Maximises ``sum_k log(1 + gamma_k(lam))`` over the simplex of dual powers
     subject to ``gamma_k >= gamma_th`` (12b).  The problem is non-concave (which
@@ -127,5 +127,270 @@ def search_dual(prob: SlotProblem, rng, n_explore: int = 256, n_local: int = 3, 
                 p = np.clip(p, 0.0, None)
                 p *= min(1.0, 1.0 / p.sum())  # guard rounding: sum p = sum lam = 1
                 found.append((float(np.sum(np.log1p(gam))), np.sqrt(p)[:, None] * U, res.x))
+    found.sort(key=lambda t: -t[0])
+    return found
+
+
+# ----------------------------------------------------------------------------
+# the batched search: every start advanced together by a damped Newton ascent
+# of a log-barrier function, all in K x K algebra (Woodbury) instead of Q x Q
+
+
+def _gram(prob: SlotProblem) -> np.ndarray:
+    """``G[k, i] = hd_k^H hd_i``: the only channel data the dual-uplink SINRs depend on."""
+    G = prob.hd.conj() @ prob.hd.T
+    return 0.5 * (G + G.conj().T)
+
+
+def _coupling(G, lam):
+    """``C = H^H A^{-1} H = (I + G diag(lam))^{-1} G`` for ``A = I + sum_i lam_i hd_i hd_i^H``.
+
+    Woodbury's identity turns the Q x Q inverse of :func:`dual_ul_sinr` into a
+    K x K solve; ``C[k, k] = q_k`` and ``C[k, i] = hd_k^H A^{-1} hd_i``.  Broadcasts
+    over leading axes of ``lam`` (..., K); returns (..., K, K) complex.
+    """
+    K = G.shape[0]
+    M = np.eye(K) + G * lam[..., None, :]  # (I + G Lam)[k, i] = delta_ki + G_ki lam_i
+    return np.linalg.solve(M, np.broadcast_to(G, M.shape))
+
+
+def _sinr_terms(G, lam, gm):
+    """``u_k = lam_k q_k`` (so ``1 + gamma_k = 1 / (1 - u_k)``), the objective and ``c_k = log(gamma_k / gamma_th)``."""
+    C = _coupling(G, lam)
+    q = np.einsum("...kk->...k", C).real
+    u = np.clip(lam * q, 1e-300, 1.0 - 1e-16)
+    f = -np.sum(np.log1p(-u), axis=-1)
+    c = np.log(u) - np.log1p(-u) - np.log(gm)
+    return C, q, u, f, c
+
+
+def _lagrangian_derivs(G, T, z, gm):
+    """Objective, QoS terms and their derivatives in the softmax log-powers ``T`` (B, K), analytically.
+
+    With ``lam = softmax(T)``, ``C`` from :func:`_coupling` and ``u_k = lam_k q_k``:
+    ``dq_k/dlam_j = -|C_kj|^2`` and ``d2 q_k / dlam_j dlam_l = 2 Re(C_kl C_lj C_jk)``, so
+    every derivative of ``f = -sum_k log(1 - u_k) = sum_k log(1 + gamma_k)`` (the DL
+    sum rate of (13) by the duality) and of ``c_k = log(gamma_k / gamma_th)`` (12b)
+    is a product of K x K matrices; the softmax chain rule maps them to ``T``.
+
+    Returns ``f (B,), c (B, K), grad f (B, K), Jacobian of c (B, K, K)`` and the
+    Hessian of the Lagrangian ``f + sum_k z_k c_k`` (B, K, K).
+    """
+    K = G.shape[0]
+    lam = _softmax(T)
+    C, q, u, f, c = _sinr_terms(G, lam, gm)
+    P = np.abs(C) ** 2
+    eye = np.eye(K)
+    D = q[..., :, None] * eye - lam[..., :, None] * P  # D[k, j] = du_k / dlam_j
+    w1 = 1.0 / (1.0 - u)  # df / du_k
+    w2 = w1 / u  # dc_k / du_k
+    a = w1 + z * w2  # weight of the Hessian of u_k in the Lagrangian
+    bb = w1**2 - z * (1.0 - 2.0 * u) * w2**2  # weight of grad u_k grad u_k^T
+    Jm = lam[..., :, None] * (eye - lam[..., None, :])  # dlam_i / dT_j (symmetric)
+    CSC = C @ ((a * lam)[..., :, None] * C)
+    H_lam = (-(a[..., :, None] + a[..., None, :]) * P + 2.0 * (CSC * np.swapaxes(C, -1, -2)).real
+             + np.swapaxes(D, -1, -2) @ (bb[..., :, None] * D))
+    gf = ((w1[..., None, :] @ D) @ Jm)[..., 0, :]
+    Jc = (w2[..., :, None] * D) @ Jm
+    e = ((a[..., None, :] @ D)[..., 0, :]) * lam  # lam_i dL/dlam_i
+    se = e.sum(axis=-1)[:, None, None]
+    el = e[..., :, None] * lam[..., None, :]
+    H = Jm @ H_lam @ Jm + e[..., :, None] * eye - el - np.swapaxes(el, -1, -2) + se * (2.0 * lam[..., :, None] * lam[..., None, :] - lam[..., :, None] * eye)
+    return f, c, gf, Jc, 0.5 * (H + np.swapaxes(H, -1, -2))
+
+
+def balanced_dual_powers(prob: SlotProblem, max_iter: int = 500, tol: float = 1e-12):
+    """Dual powers that balance every dual-uplink SINR (the max-min SINR point under the budget).
+
+    The normalised fixed point ``lam_k <- (1 / q_k^-) / sum_i (1 / q_i^-)`` of the
+    interference functions ``lam_k / gamma_k(lam) = 1 / q_k^-(lam)`` (Schubert and
+    Boche 2004) converges to the powers at which all SINRs are equal; by the
+    duality that common SINR is the largest DL minimum SINR reachable with P_max.
+    So the floors (12b) can be met iff it is >= gamma_th, and when it exceeds
+    gamma_th the point is a strictly feasible start for the barrier ascent.
+
+    Returns ``(lam (K,), common SINR)``.
+    """
+    G = _gram(prob)
+    K = prob.K
+    lam = np.full(K, 1.0 / K)
+    for _ in range(max_iter):
+        C, q, u, _, _ = _sinr_terms(G, lam, 1.0)
+        inv = (1.0 - u) / q  # 1 / q_k^- = lam_k / gamma_k
+        new = inv / inv.sum()
+        done = np.max(np.abs(new - lam) / lam) <= tol
+        lam = new
+        if done:
+            break
+    C, q, u, _, _ = _sinr_terms(G, lam, 1.0)
+    gamma = u / (1.0 - u)
+    return lam, float(gamma.min())
+
+
+_ALPHAS = 0.5 ** np.arange(0, 10, 1.5)  # trial step lengths, all evaluated in one batched call
+
+
+def _interior_point(G, T0, gm, mu0=1.0, mu_min=1e-10, max_iter=60, tol=1e-9):
+    """Advance every row of ``T0`` (strictly feasible starts) to a KKT point of the DL sum-rate problem.
+
+    A primal-dual interior-point method (the scheme of IPOPT, Waechter and
+    Biegler 2006) run on all starts at once: for ``max f(T)`` s.t. ``c(T) >= 0``
+    with multipliers ``z``, each Newton step of the perturbed KKT conditions
+    ``grad f + Jc^T z = 0``, ``c_k z_k = mu`` solves the condensed system
+    ``(-H_L + Jc^T diag(z / c) Jc) d = grad f + Jc^T (mu / c)``; the matrix is made
+    positive definite (the problem is non-concave) by an eigenvalue shift that
+    grows while the line search fails; the step length is the longest of
+    ``_ALPHAS`` that keeps ``c >= 0.01 c_old`` and raises the barrier merit
+    ``f + mu sum log c`` (Armijo), all trial points evaluated in one batch; ``mu``
+    falls superlinearly once a start's KKT error is below ``10 mu``.  Starts leave
+    the batch when converged (KKT error <= ``tol`` at ``mu_min``).
+
+    Returns the final ``T`` (B, K) and the number of iterations.
+    """
+    B, K = T0.shape
+    T = T0.copy()
+    _, _, _, _, c0 = _sinr_terms(G, _softmax(T), gm)
+    mu = np.full(B, float(mu0))
+    z = mu[:, None] / c0
+    reg = np.full(B, 1e-8)
+    ones = np.ones((K, K)) / K  # fixes the softmax's flat direction T + s 1
+    nA = _ALPHAS.size
+    active = np.arange(B)
+    rows = np.arange(B)
+    it = 0
+    for it in range(1, max_iter + 1):
+        Ta, za, mua, rega = T[active], z[active], mu[active], reg[active]
+        n = active.size
+        f, c, gf, Jc, H = _lagrangian_derivs(G, Ta, za, gm)
+        JcT = np.swapaxes(Jc, -1, -2)
+        err = np.maximum(np.abs(gf + (JcT @ za[..., None])[..., 0]).max(axis=-1),
+                         np.abs(c * za - mua[:, None]).max(axis=-1))
+        small = err <= 10.0 * mua
+        converged = small & (mua <= mu_min * 1.0001) & (err <= tol)
+        mua = np.where(small, np.maximum(mu_min, np.minimum(0.2 * mua, mua**1.5)), mua)
+        sig = za / c
+        M = JcT @ (sig[..., :, None] * Jc) - H
+        rhs = gf + (JcT @ (mua[:, None] / c)[..., None])[..., 0]
+        ev, V = np.linalg.eigh(M + ones * np.abs(M).max(axis=(-1, -2))[:, None, None])
+        shift = np.maximum(0.0, -2.0 * ev.min(axis=-1)) + rega * np.abs(ev).max(axis=-1)
+        d = (V @ ((np.swapaxes(V, -1, -2) @ rhs[..., None])[..., 0] / (ev + shift[:, None]))[..., None])[..., 0]
+        dz = mua[:, None] / c - za - sig * (Jc @ d[..., None])[..., 0]
+        slope = np.sum(rhs * d, axis=-1)
+        merit0 = f + mua * np.sum(np.log(c), axis=-1)
+        Tt = (Ta[:, None, :] + _ALPHAS[None, :, None] * d[:, None, :]).reshape(-1, K)
+        _, _, _, ft, ct = _sinr_terms(G, _softmax(Tt), gm)
+        ct = ct.reshape(n, nA, K)
+        inside = np.all(ct >= 0.01 * c[:, None, :], axis=-1)
+        merit = ft.reshape(n, nA) + mua[:, None] * np.sum(np.log(np.where(inside[..., None], ct, 1.0)), axis=-1)
+        ok = inside & (merit >= merit0[:, None] + 1e-4 * _ALPHAS[None, :] * slope[:, None] - 1e-13 * np.abs(merit0)[:, None])
+        moved = ok.any(axis=-1)
+        first = np.argmax(ok, axis=-1)
+        alpha = np.where(moved, _ALPHAS[first], 0.0)
+        reg[active] = np.where(moved, np.maximum(rega * 0.25, 1e-10), np.minimum(rega * 16.0, 1e6))
+        T[active] = Ta + alpha[:, None] * d
+        # multipliers: fraction to the boundary, then kept within a factor 1e10 of mu / c (IPOPT's safeguard)
+        neg = dz < 0
+        az = np.minimum(1.0, np.min(np.where(neg, -0.99 * za / np.where(neg, dz, -1.0), np.inf), axis=-1))
+        c_new = np.where(moved[:, None], ct[rows[:n], first], c)
+        z[active] = np.clip(za + np.minimum(alpha, az)[:, None] * dz, mua[:, None] / (1e10 * c_new),
+                            1e10 * mua[:, None] / c_new)
+        mu[active] = mua
+        stalled = ~moved & (mua <= mu_min * 1.0001) & (err <= 1e-6)
+        active = active[~(converged | stalled | (reg[active] >= 1e6))]
+        if active.size == 0:
+            break
+    return T, it
+
+
+def _repair(G, T, gm, rounds: int = 3, margin: float = 0.05):
+    """Lift the log-power of every UE below its QoS floor (12b) by its shortfall, a few rounds.
+
+    ``log gamma_k`` rises by ``(1 - lam_k)`` per unit of ``T_k`` (the MMSE gain
+    ``q_k^-`` does not depend on ``lam_k``), so each round nearly closes the gap; the
+    others' SINRs fall a little (more interference), hence the rounds.  Explored
+    points that set a user a little too low (e.g. the subset starts) become strictly
+    feasible starts.  Returns ``(T, f, c)`` of the repaired points.
+    """
+    for _ in range(rounds + 1):
+        lam = _softmax(T)
+        _, _, _, f, c = _sinr_terms(G, lam, gm)
+        low = c < margin
+        if not low.any():
+            break
+        T = T + np.where(low, np.minimum(margin - c, 30.0) / np.maximum(1.0 - lam, 1e-3), 0.0)
+    return T, f, c
+
+
+def _beams_of(prob: SlotProblem, lam):
+    """DL beams ``w (K, Q)`` (units of P_max) and dual-uplink SINRs at dual powers ``lam``, or None."""
+    gam, U = dual_ul_sinr(prob, lam)
+    if not np.all(gam >= prob.gamma_dl * (1 - 1e-9)):
+        return None
+    p = dl_powers(prob, U, gam)
+    if not np.all(p >= -1e-12):
+        return None
+    p = np.clip(p, 0.0, None)
+    p *= min(1.0, 1.0 / p.sum())  # guard rounding: sum p = sum lam = 1
+    return float(np.sum(np.log1p(gam))), np.sqrt(p)[:, None] * U
+
+
+def search_dual(prob: SlotProblem, rng, n_explore: int = 512, n_local: int = 24, warm_start=None,
+                max_iter: int = 60):
+    """Best DL beams for psi = 0 via the dual uplink: explore, then one batched Newton ascent.
+
+    Maximises ``sum_k log(1 + gamma_k(lam))`` over the simplex of dual powers
+    subject to ``gamma_k >= gamma_th`` (12b).  The problem is non-concave (which
+    users sit at their QoS floor is a combinatorial choice), so a batch of dual
+    powers is explored first (equal powers, every subset of UEs pushed to a tiny
+    power, ``n_explore`` random log-powers) and the ``n_local`` best strictly
+    feasible ones are advanced together by :func:`_interior_point`.  When none of
+    them meets (12b), the balanced point of :func:`balanced_dual_powers` (and its
+    mixtures with the best explored points) seeds the ascent.  ``warm_start``:
+    optional dual powers (K,) or (n, K), e.g. a neighbouring cell's, added as starts.
+
+    Returns a list of ``(value, w (K, Q), T (K,))`` for every distinct local optimum
+    found, best first (``lam = softmax(T)`` are its dual powers).
+    """
+    K, gm = prob.K, prob.gamma_dl
+    G = _gram(prob)
+    subsets = ((np.arange(2**K)[:, None] >> np.arange(K)[None, :]) & 1) * -12.0 if K <= 10 else np.zeros((2, K))
+    parts = [np.zeros((1, K)), subsets[1:-1], rng.normal(scale=6.0, size=(n_explore, K))]
+    n_warm = 0
+    if warm_start is not None:
+        W = np.atleast_2d(np.asarray(warm_start, float))
+        if W.shape[-1] != K or not np.all(np.isfinite(W)) or np.any(W < 0) or np.any(W.sum(axis=-1) <= 0):
+            raise ValueError(f"warm_start must hold nonnegative dual powers of shape (K,) or (n, K) with K = {K}")
+        n_warm = W.shape[0]
+        parts.insert(0, np.log(np.maximum(W / W.sum(axis=-1, keepdims=True), 1e-300)))
+    T, f, c = _repair(G, np.concatenate(parts), gm)
+    feas = np.all(c > 0, axis=-1)
+    idx = np.flatnonzero(feas[n_warm:]) + n_warm
+    idx = idx[np.argsort(-f[idx])][:n_local]
+    starts = np.concatenate([T[:n_warm][feas[:n_warm]], T[idx]])
+    if starts.shape[0] == 0:
+        lam_b, g_b = balanced_dual_powers(prob)
+        if g_b <= gm:
+            return []
+        # the balanced point and its mixtures with the best explored points (all strictly feasible
+        # when close enough to it: the SINRs are continuous in lam)
+        score = f + 1e3 * np.minimum(c, 0).sum(axis=-1)
+        top = _softmax(T[np.argsort(-score)[:n_local]])
+        mixes = [lam_b[None]] + [(1 - a) * lam_b + a * top for a in (0.5, 0.25, 0.1)]
+        L = np.concatenate(mixes)
+        _, _, _, _, cm = _sinr_terms(G, L, gm)
+        starts = np.log(np.maximum(L[np.all(cm > 0, axis=-1)], 1e-300))
+    Tf, _ = _interior_point(G, starts, gm, max_iter=max_iter)
+    lam = _softmax(Tf)
+    _, _, _, f, c = _sinr_terms(G, lam, gm)
+    order = np.argsort(-f)
+    found, seen = [], []
+    for i in order:
+        if not np.all(c[i] > -1e-9) or any(abs(f[i] - s) <= 1e-9 * abs(s) for s in seen):
+            continue
+        got = _beams_of(prob, lam[i])
+        if got is None:
+            continue
+        seen.append(f[i])
+        found.append((got[0], got[1], Tf[i]))
     found.sort(key=lambda t: -t[0])
     return found

@@ -54,6 +54,9 @@ class BeamformingResult:
         Wall time of the call and the time reported by the conic solver.
     notes : list of str
         What happened that a reader should know (fallbacks, rejected steps).
+    dual_powers : ndarray or None
+        ``"fast"`` only: the dual-uplink powers (K,) (sum 1) of the DL beams it kept;
+        pass them as ``warm_start=`` to a neighbouring cell's call.
     """
 
     method: str
@@ -69,6 +72,7 @@ class BeamformingResult:
     time_s: float = 0.0
     solver_time_s: float = 0.0
     notes: list = field(default_factory=list)
+    dual_powers: np.ndarray | None = None
 
     @property
     def throughput(self) -> float:
@@ -95,6 +99,7 @@ def _result(prob, method, x, history_nats, log, ratios, recovery, t0, allow_infe
         time_s=time.perf_counter() - t0,
         solver_time_s=log.solver_time_s,
         notes=list(log.notes),
+        dual_powers=getattr(log, "dual_powers", None),
     )
 
 
@@ -131,7 +136,9 @@ def optimize_beamforming(
         Seed of the random starts of ``"fast"``.
     **options
         Iteration limits passed to the solver (``outer_iter``, ``w_iter``,
-        ``r_iter`` for ``"paper"``; ``n_explore``, ``n_local`` for ``"fast"``).
+        ``r_iter`` for ``"paper"``; ``n_explore``, ``n_local`` and the opt-in
+        ``warm_start`` (dual powers, e.g. a neighbouring cell's ``result.dual_powers``)
+        for ``"fast"``).
 
     Returns
     -------

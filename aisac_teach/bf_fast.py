@@ -322,8 +322,8 @@ def ascend(prob: SlotProblem, x: VectorBeams, log: Log, max_iter: int, tol: floa
     return x
 
 
-def solve_fast(prob: SlotProblem, rng=None, n_explore: int = 2048, n_local: int = 20, polish_iter: int = 40,
-               fallback_iter: int = 60, tol: float = 1e-7):
+def solve_fast(prob: SlotProblem, rng=None, n_explore: int = 512, n_local: int = 24, polish_iter: int = 40,
+               fallback_iter: int = 60, tol: float = 1e-7, warm_start=None):
     """The fast optimiser: dual-uplink search, closed-form receivers, echo-aware polish, SOCP fallback.
 
     1. :func:`aisac_teach.dual.search_dual` finds the best DL beams of the
@@ -333,6 +333,9 @@ def solve_fast(prob: SlotProblem, rng=None, n_explore: int = 2048, n_local: int 
        three candidates.
     3. If no candidate meets every QoS (e.g. ``ul_qos='echo'``), a phase-1 SOCP
        finds a feasible point and the constrained ascent (SOCP steps) climbs from it.
+
+    ``warm_start`` (opt-in): dual powers (K,) or (n, K), e.g. ``result.dual_powers`` of a
+    neighbouring cell, added to the starts of the dual search (the cold starts stay).
 
     Returns ``(VectorBeams or None, history (objective in nats), Log, closest)``; when
     no feasible point was found, ``closest`` is the last point tried (for reporting
@@ -344,9 +347,10 @@ def solve_fast(prob: SlotProblem, rng=None, n_explore: int = 2048, n_local: int 
     t0 = time.perf_counter()
     rng = np.random.default_rng(0) if rng is None else rng
     base = update_receivers(prob, initial_beams(prob, "rzf"))
-    found = search_dual(prob, rng, n_explore, n_local)
+    found = search_dual(prob, rng, n_explore, n_local, warm_start=warm_start)
     best, best_hist, seen = None, [], []
-    for value, w, _ in found:
+    log.dual_powers = None
+    for value, w, t_dual in found:
         if any(abs(value - s) <= 1e-6 * abs(value) for s in seen):
             continue
         seen.append(value)
@@ -362,6 +366,7 @@ def solve_fast(prob: SlotProblem, rng=None, n_explore: int = 2048, n_local: int 
         st = prob.state(x)
         if st.feasible and (best is None or st.objective_nats > prob.state(best).objective_nats):
             best, best_hist = x, hist
+            log.dual_powers = np.exp(t_dual - t_dual.max()) / np.exp(t_dual - t_dual.max()).sum()
     closest = None
     if best is None:
         log.notes.append("no dual-search candidate met every QoS: phase 1 and the constrained ascent")

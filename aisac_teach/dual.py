@@ -142,32 +142,32 @@ def _gram(prob: SlotProblem) -> np.ndarray:
     return 0.5 * (G + G.conj().T)
 
 
-def _coupling(G, lam):
-    """``C = H^H A^{-1} H = (I + G diag(lam))^{-1} G`` for ``A = I + sum_i lam_i hd_i hd_i^H``.
+def _sinr_terms(G, lam, gm):
+    """Dual-uplink SINR terms at dual powers ``lam`` (..., K) by K x K algebra.
 
-    Woodbury's identity turns the Q x Q inverse of :func:`dual_ul_sinr` into a
-    K x K solve; ``C[k, k] = q_k`` and ``C[k, i] = hd_k^H A^{-1} hd_i``.  Broadcasts
-    over leading axes of ``lam`` (..., K); returns (..., K, K) complex.
+    With ``s = sqrt(lam)`` and ``N = diag(s) G diag(s)`` (``G`` from :func:`_gram`),
+    the matrix inversion lemma gives ``1 / (1 + gamma_k) = [(I + N)^{-1}]_kk`` and
+    ``C = H^H A^{-1} H = diag(s)^{-1} (I - (I + N)^{-1}) diag(s)^{-1}`` for
+    ``A = I + sum_i lam_i hd_i hd_i^H``: a K x K Hermitian inverse instead of the
+    Q x Q solve of :func:`dual_ul_sinr`, and ``1 - u_k`` comes out without cancellation.
+
+    Returns ``Ni = (I + N)^{-1}``, ``u_k = lam_k q_k = gamma_k / (1 + gamma_k)``, the
+    objective ``f = sum_k log(1 + gamma_k)`` and ``c_k = log(gamma_k / gamma_th)``.
     """
     K = G.shape[0]
-    M = np.eye(K) + G * lam[..., None, :]  # (I + G Lam)[k, i] = delta_ki + G_ki lam_i
-    return np.linalg.solve(M, np.broadcast_to(G, M.shape))
-
-
-def _sinr_terms(G, lam, gm):
-    """``u_k = lam_k q_k`` (so ``1 + gamma_k = 1 / (1 - u_k)``), the objective and ``c_k = log(gamma_k / gamma_th)``."""
-    C = _coupling(G, lam)
-    q = np.einsum("...kk->...k", C).real
-    u = np.clip(lam * q, 1e-300, 1.0 - 1e-16)
-    f = -np.sum(np.log1p(-u), axis=-1)
-    c = np.log(u) - np.log1p(-u) - np.log(gm)
-    return C, q, u, f, c
+    s = np.sqrt(lam)
+    Ni = np.linalg.inv(np.eye(K) + (s[..., :, None] * s[..., None, :]) * G)
+    one_u = np.clip(np.einsum("...kk->...k", Ni).real, 1e-300, 1.0)
+    u = np.clip(1.0 - one_u, 1e-300, None)
+    f = -np.sum(np.log(one_u), axis=-1)
+    c = np.log(u) - np.log(one_u) - np.log(gm)
+    return Ni, u, one_u, f, c
 
 
 def _lagrangian_derivs(G, T, z, gm):
     """Objective, QoS terms and their derivatives in the softmax log-powers ``T`` (B, K), analytically.
 
-    With ``lam = softmax(T)``, ``C`` from :func:`_coupling` and ``u_k = lam_k q_k``:
+    With ``lam = softmax(T)``, ``C`` from :func:`_sinr_terms` and ``u_k = lam_k q_k``:
     ``dq_k/dlam_j = -|C_kj|^2`` and ``d2 q_k / dlam_j dlam_l = 2 Re(C_kl C_lj C_jk)``, so
     every derivative of ``f = -sum_k log(1 - u_k) = sum_k log(1 + gamma_k)`` (the DL
     sum rate of (13) by the duality) and of ``c_k = log(gamma_k / gamma_th)`` (12b)
@@ -178,11 +178,13 @@ def _lagrangian_derivs(G, T, z, gm):
     """
     K = G.shape[0]
     lam = _softmax(T)
-    C, q, u, f, c = _sinr_terms(G, lam, gm)
-    P = np.abs(C) ** 2
+    Ni, u, one_u, f, c = _sinr_terms(G, lam, gm)
     eye = np.eye(K)
-    D = q[..., :, None] * eye - lam[..., :, None] * P  # D[k, j] = du_k / dlam_j
-    w1 = 1.0 / (1.0 - u)  # df / du_k
+    s = np.maximum(np.sqrt(lam), 1e-150)
+    C = (eye - Ni) / (s[..., :, None] * s[..., None, :])
+    P = np.abs(C) ** 2
+    D = (u / np.maximum(lam, 1e-300))[..., :, None] * eye - lam[..., :, None] * P  # D[k, j] = du_k / dlam_j
+    w1 = 1.0 / one_u  # df / du_k
     w2 = w1 / u  # dc_k / du_k
     a = w1 + z * w2  # weight of the Hessian of u_k in the Lagrangian
     bb = w1**2 - z * (1.0 - 2.0 * u) * w2**2  # weight of grad u_k grad u_k^T
@@ -215,16 +217,15 @@ def balanced_dual_powers(prob: SlotProblem, max_iter: int = 500, tol: float = 1e
     K = prob.K
     lam = np.full(K, 1.0 / K)
     for _ in range(max_iter):
-        C, q, u, _, _ = _sinr_terms(G, lam, 1.0)
-        inv = (1.0 - u) / q  # 1 / q_k^- = lam_k / gamma_k
+        _, u, one_u, _, _ = _sinr_terms(G, lam, 1.0)
+        inv = lam * one_u / u  # 1 / q_k^- = lam_k / gamma_k
         new = inv / inv.sum()
         done = np.max(np.abs(new - lam) / lam) <= tol
         lam = new
         if done:
             break
-    C, q, u, _, _ = _sinr_terms(G, lam, 1.0)
-    gamma = u / (1.0 - u)
-    return lam, float(gamma.min())
+    _, u, one_u, _, _ = _sinr_terms(G, lam, 1.0)
+    return lam, float(np.min(u / one_u))
 
 
 _ALPHAS = 0.5 ** np.arange(0, 10, 1.5)  # trial step lengths, all evaluated in one batched call
@@ -311,13 +312,15 @@ def _repair(G, T, gm, rounds: int = 3, margin: float = 0.05):
     points that set a user a little too low (e.g. the subset starts) become strictly
     feasible starts.  Returns ``(T, f, c)`` of the repaired points.
     """
-    for _ in range(rounds + 1):
-        lam = _softmax(T)
-        _, _, _, f, c = _sinr_terms(G, lam, gm)
+    lam = _softmax(T)
+    _, _, _, f, c = _sinr_terms(G, lam, gm)
+    for _ in range(rounds):
         low = c < margin
         if not low.any():
             break
         T = T + np.where(low, np.minimum(margin - c, 30.0) / np.maximum(1.0 - lam, 1e-3), 0.0)
+        lam = _softmax(T)
+        _, _, _, f, c = _sinr_terms(G, lam, gm)
     return T, f, c
 
 
@@ -335,7 +338,7 @@ def _beams_of(prob: SlotProblem, lam):
 
 
 def search_dual(prob: SlotProblem, rng, n_explore: int = 512, n_local: int = 24, warm_start=None,
-                max_iter: int = 60):
+                max_iter: int = 20):
     """Best DL beams for psi = 0 via the dual uplink: explore, then one batched Newton ascent.
 
     Maximises ``sum_k log(1 + gamma_k(lam))`` over the simplex of dual powers

@@ -137,9 +137,22 @@ def search_dual_slsqp(prob: SlotProblem, rng, n_explore: int = 256, n_local: int
 
 
 def _gram(prob: SlotProblem) -> np.ndarray:
-    """``G[k, i] = hd_k^H hd_i``: the only channel data the dual-uplink SINRs depend on."""
+    """``G[k, i] = hd_k^H hd_i``, the only channel data the dual-uplink SINRs depend on; real when possible.
+
+    The SINRs are invariant to a phase rotation of each UE's channel
+    (``G -> Phi^H G Phi``, ``Phi`` diagonal unitary).  For the vertical ULA the
+    rotation that makes row 0 real makes the whole Gram matrix real (the steering
+    vectors are conjugate-symmetric about the array centre up to a phase), and
+    real arithmetic halves the cost of every step of the search.  Other channels
+    keep the complex matrix.
+    """
     G = prob.hd.conj() @ prob.hd.T
-    return 0.5 * (G + G.conj().T)
+    G = 0.5 * (G + G.conj().T)
+    ph = np.exp(-1j * np.angle(G[0]))
+    Gr = ph.conj()[:, None] * G * ph[None, :]
+    if np.max(np.abs(Gr.imag)) <= 1e-12 * np.max(np.abs(G)):
+        return 0.5 * (Gr.real + Gr.real.T)
+    return G
 
 
 def _sinr_terms(G, lam, gm):
@@ -228,10 +241,10 @@ def balanced_dual_powers(prob: SlotProblem, max_iter: int = 500, tol: float = 1e
     return lam, float(np.min(u / one_u))
 
 
-_ALPHAS = 0.5 ** np.arange(0, 10, 1.5)  # trial step lengths, all evaluated in one batched call
+_ALPHAS = 0.25 ** np.arange(4)  # trial step lengths, all evaluated in one batched call
 
 
-def _interior_point(G, T0, gm, mu0=1.0, mu_min=1e-10, max_iter=60, tol=1e-9):
+def _interior_point(G, T0, gm, mu0=1.0, mu_min=1e-10, max_iter=60, tol=1e-9, prune_at=10, n_polish=6):
     """Advance every row of ``T0`` (strictly feasible starts) to a KKT point of the DL sum-rate problem.
 
     A primal-dual interior-point method (the scheme of IPOPT, Waechter and
@@ -241,10 +254,12 @@ def _interior_point(G, T0, gm, mu0=1.0, mu_min=1e-10, max_iter=60, tol=1e-9):
     ``(-H_L + Jc^T diag(z / c) Jc) d = grad f + Jc^T (mu / c)``; the matrix is made
     positive definite (the problem is non-concave) by an eigenvalue shift that
     grows while the line search fails; the step length is the longest of
-    ``_ALPHAS`` that keeps ``c >= 0.01 c_old`` and raises the barrier merit
+    ``_ALPHAS`` that keeps ``c >= min(0.01, mu) c_old`` (fraction to the boundary) and raises the barrier merit
     ``f + mu sum log c`` (Armijo), all trial points evaluated in one batch; ``mu``
     falls superlinearly once a start's KKT error is below ``10 mu``.  Starts leave
-    the batch when converged (KKT error <= ``tol`` at ``mu_min``).
+    the batch when converged (KKT error <= ``tol`` at ``mu_min``); after
+    ``prune_at`` iterations only the ``n_polish`` best (by the objective so far)
+    continue, the others keep their (strictly feasible) current point.
 
     Returns the final ``T`` (B, K) and the number of iterations.
     """
@@ -254,6 +269,7 @@ def _interior_point(G, T0, gm, mu0=1.0, mu_min=1e-10, max_iter=60, tol=1e-9):
     mu = np.full(B, float(mu0))
     z = mu[:, None] / c0
     reg = np.full(B, 1e-8)
+    f_all = np.full(B, -np.inf)
     ones = np.ones((K, K)) / K  # fixes the softmax's flat direction T + s 1
     nA = _ALPHAS.size
     active = np.arange(B)
@@ -281,7 +297,7 @@ def _interior_point(G, T0, gm, mu0=1.0, mu_min=1e-10, max_iter=60, tol=1e-9):
         Tt = (Ta[:, None, :] + _ALPHAS[None, :, None] * d[:, None, :]).reshape(-1, K)
         _, _, _, ft, ct = _sinr_terms(G, _softmax(Tt), gm)
         ct = ct.reshape(n, nA, K)
-        inside = np.all(ct >= 0.01 * c[:, None, :], axis=-1)
+        inside = np.all(ct >= np.minimum(0.01, mua)[:, None, None] * c[:, None, :], axis=-1)  # tau = max(0.99, 1 - mu)
         merit = ft.reshape(n, nA) + mua[:, None] * np.sum(np.log(np.where(inside[..., None], ct, 1.0)), axis=-1)
         ok = inside & (merit >= merit0[:, None] + 1e-4 * _ALPHAS[None, :] * slope[:, None] - 1e-13 * np.abs(merit0)[:, None])
         moved = ok.any(axis=-1)
@@ -297,7 +313,15 @@ def _interior_point(G, T0, gm, mu0=1.0, mu_min=1e-10, max_iter=60, tol=1e-9):
                             1e10 * mua[:, None] / c_new)
         mu[active] = mua
         stalled = ~moved & (mua <= mu_min * 1.0001) & (err <= 1e-6)
-        active = active[~(converged | stalled | (reg[active] >= 1e6))]
+        keep = ~(converged | stalled | (reg[active] >= 1e6))
+        f_now = np.where(moved, ft.reshape(n, nA)[rows[:n], first], f)
+        f_all[active] = f_now
+        if it == prune_at and active.size > n_polish:
+            keep &= np.isin(np.arange(n), np.argsort(-f_now)[:n_polish])
+        if it >= prune_at:
+            # nearly converged below the best point so far: it cannot become the best
+            keep &= ~((err <= 1e-4) & (f_now < f_all.max() - 1e-6 * abs(f_all.max())))
+        active = active[keep]
         if active.size == 0:
             break
     return T, it
@@ -324,6 +348,21 @@ def _repair(G, T, gm, rounds: int = 3, margin: float = 0.05):
     return T, f, c
 
 
+def _diverse(idx, c, n: int, near: float = 1.0):
+    """The first ``n`` of ``idx`` (ranked best first), taking the best of each floor pattern first.
+
+    A local optimum is characterised by which UEs sit at their QoS floor; the
+    pattern ``c_k < near`` of a start guesses it, so one start per pattern covers
+    more basins than the ``n`` best values, which tend to share one.
+    """
+    pats = (c[idx] < near) @ (1 << np.arange(c.shape[-1]))
+    _, first = np.unique(pats, return_index=True)
+    lead = idx[np.sort(first)][:n]
+    rest = np.setdiff1d(idx, lead, assume_unique=True)
+    rest = idx[np.isin(idx, rest)]  # keep the ranking
+    return np.concatenate([lead, rest[: n - lead.size]])
+
+
 def _beams_of(prob: SlotProblem, lam):
     """DL beams ``w (K, Q)`` (units of P_max) and dual-uplink SINRs at dual powers ``lam``, or None."""
     gam, U = dual_ul_sinr(prob, lam)
@@ -338,7 +377,7 @@ def _beams_of(prob: SlotProblem, lam):
 
 
 def search_dual(prob: SlotProblem, rng, n_explore: int = 512, n_local: int = 24, warm_start=None,
-                max_iter: int = 20):
+                max_iter: int = 40, n_keep: int = 6):
     """Best DL beams for psi = 0 via the dual uplink: explore, then one batched Newton ascent.
 
     Maximises ``sum_k log(1 + gamma_k(lam))`` over the simplex of dual powers
@@ -351,8 +390,8 @@ def search_dual(prob: SlotProblem, rng, n_explore: int = 512, n_local: int = 24,
     mixtures with the best explored points) seeds the ascent.  ``warm_start``:
     optional dual powers (K,) or (n, K), e.g. a neighbouring cell's, added as starts.
 
-    Returns a list of ``(value, w (K, Q), T (K,))`` for every distinct local optimum
-    found, best first (``lam = softmax(T)`` are its dual powers).
+    Returns a list of ``(value, w (K, Q), T (K,))`` for the ``n_keep`` best distinct
+    local optima found, best first (``lam = softmax(T)`` are its dual powers).
     """
     K, gm = prob.K, prob.gamma_dl
     G = _gram(prob)
@@ -368,7 +407,7 @@ def search_dual(prob: SlotProblem, rng, n_explore: int = 512, n_local: int = 24,
     T, f, c = _repair(G, np.concatenate(parts), gm)
     feas = np.all(c > 0, axis=-1)
     idx = np.flatnonzero(feas[n_warm:]) + n_warm
-    idx = idx[np.argsort(-f[idx])][:n_local]
+    idx = _diverse(idx[np.argsort(-f[idx])], c, n_local)
     starts = np.concatenate([T[:n_warm][feas[:n_warm]], T[idx]])
     if starts.shape[0] == 0:
         lam_b, g_b = balanced_dual_powers(prob)
@@ -388,6 +427,8 @@ def search_dual(prob: SlotProblem, rng, n_explore: int = 512, n_local: int = 24,
     order = np.argsort(-f)
     found, seen = [], []
     for i in order:
+        if len(found) >= n_keep:
+            break
         if not np.all(c[i] > -1e-9) or any(abs(f[i] - s) <= 1e-9 * abs(s) for s in seen):
             continue
         got = _beams_of(prob, lam[i])

@@ -169,11 +169,14 @@ def _sinr_terms(G, lam, gm):
     """
     K = G.shape[0]
     s = np.sqrt(lam)
-    Ni = np.linalg.inv(np.eye(K) + (s[..., :, None] * s[..., None, :]) * G)
-    one_u = np.clip(np.einsum("...kk->...k", Ni).real, 1e-300, 1.0)
-    u = np.clip(1.0 - one_u, 1e-300, None)
-    f = -np.sum(np.log(one_u), axis=-1)
-    c = np.log(u) - np.log(one_u) - np.log(gm)
+    A = (s[..., :, None] * s[..., None, :]) * G
+    A.reshape(A.shape[:-2] + (K * K,))[..., :: K + 1] += 1.0  # + I, in place
+    Ni = np.linalg.inv(A)
+    one_u = np.minimum(np.maximum(Ni.reshape(A.shape[:-2] + (K * K,))[..., :: K + 1].real, 1e-300), 1.0)
+    u = np.maximum(1.0 - one_u, 1e-300)
+    log_one_u = np.log(one_u)
+    f = -np.sum(log_one_u, axis=-1)
+    c = np.log(u) - log_one_u - np.log(gm)
     return Ni, u, one_u, f, c
 
 
@@ -377,7 +380,7 @@ def _beams_of(prob: SlotProblem, lam):
 
 
 def search_dual(prob: SlotProblem, rng, n_explore: int = 512, n_local: int = 24, warm_start=None,
-                max_iter: int = 40, n_keep: int = 6):
+                max_iter: int = 30, n_keep: int = 6):
     """Best DL beams for psi = 0 via the dual uplink: explore, then one batched Newton ascent.
 
     Maximises ``sum_k log(1 + gamma_k(lam))`` over the simplex of dual powers

@@ -292,7 +292,7 @@ def _interior_point(G, T0, gm, mu0=1.0, mu_min=1e-10, max_iter=60, tol=1e-9, pru
         M = JcT @ (sig[..., :, None] * Jc) - H
         rhs = gf + (JcT @ (mua[:, None] / c)[..., None])[..., 0]
         ev, V = np.linalg.eigh(M + ones * np.abs(M).max(axis=(-1, -2))[:, None, None])
-        shift = np.maximum(0.0, -2.0 * ev.min(axis=-1)) + rega * np.abs(ev).max(axis=-1)
+        shift = np.maximum(0.0, -2.0 * ev.min(axis=-1)) + rega * np.abs(ev).max(axis=-1) + 1e-12
         d = (V @ ((np.swapaxes(V, -1, -2) @ rhs[..., None])[..., 0] / (ev + shift[:, None]))[..., None])[..., 0]
         dz = mua[:, None] / c - za - sig * (Jc @ d[..., None])[..., 0]
         slope = np.sum(rhs * d, axis=-1)

@@ -1,92 +1,193 @@
-"""Median time per slot of optimize_beamforming "paper" vs "fast" on the same cells, psi in {0, 1}.
+"""Time per slot and throughput of ``method="fast"`` against main's fast and the paper method, same slots, same run.
 
-Usage: python benchmarks/bench_beamforming.py [--cells 20] [--seed 0] [--out benchmarks/results/beamforming.md]
+Usage::
 
-Reports, per method and psi: the median wall time per slot, the share of it spent inside the
-conic solver (Clarabel/SCS as reported by cvxpy) versus everything else (cvxpy compilation,
-numpy, Python), the first (cold, includes compiling the cvxpy problems) call's time, the
-median throughput and the share of feasible slots; and the paper/fast ratio of median times
-measured in the same run.  Speed is measured here, never asserted in tests.
+    python benchmarks/bench_beamforming.py [--slots 60] [--seed 0] [--psi 0,1] [--paper-slots 6]
+        [--main /work/main] [--out benchmarks/results/beamforming.md]
+
+The slots are random but fixed by ``--seed``: altitudes 60-350 m, UE drops
+(``Scenario.paper(seed=...)``), cells, both ``ul_qos`` readings and both
+readings of the communication thresholds (calibrated, and 0.3 dB as printed).
+For every slot and psi this checkout's ``optimize_beamforming(..., "fast")``
+runs in this process; the code at ``--main`` (the baseline: another checkout of
+the package) runs the same slots in a subprocess with ``PYTHONPATH=<main>`` during
+the same run, so both see the same machine load; ``"paper"`` runs on the first
+``--paper-slots`` slots.  Reported: median wall and CPU (process) time per slot,
+the ratios of median wall times, median throughput and feasible share, and
+slot by slot the throughput of this fast against main's (how many lower than
+main's by more than 1e-6 relative, the worst ratio).  The first call of each
+method is not timed (imports, cvxpy compilation).  Speed is measured here,
+never asserted in tests; on a loaded machine wall time exceeds CPU time.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import platform
 import statistics
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
+ROOT = Path(__file__).resolve().parent.parent
+ALTITUDES_M = (60.0, 100.0, 150.0, 200.0, 250.0, 300.0, 350.0)
+
+# Runs one method over a list of slots; shared by this process and the subprocess on main.
+WORKER = r'''
+import json, sys, time
+import numpy as np
 import aisac_teach as at
 
+def make(s):
+    kw = dict(altitude_m=s["altitude_m"], ul_qos=s["ul_qos"])
+    if s["literal_thresholds"]:
+        kw.update(sinr_dl_min_db=0.3, sinr_ul_min_db=0.3)
+    sc = at.Scenario.paper(seed=s["ue_seed"], params=at.SystemParams.paper(**kw))
+    return sc, sc.position_of(*s["cell"])
 
-def run(method, sc, cells, psi):
-    rows = []
-    for i, cell in enumerate(cells):
-        q = sc.position_of(*cell)
-        t0 = time.perf_counter()
-        res = at.optimize_beamforming(sc, q, psi, method, allow_infeasible=True)
-        wall = time.perf_counter() - t0
-        rows.append((wall, res.solver_time_s, res.throughput, res.feasible, i == 0))
-    return rows
+def run(slots, psi, method, options=None):
+    sc, q = make(slots[0])
+    at.optimize_beamforming(sc, q, psi, method, allow_infeasible=True, **(options or {}))  # warm-up, untimed
+    out = []
+    for s in slots:
+        sc, q = make(s)
+        t0, c0 = time.perf_counter(), time.process_time()
+        try:
+            res = at.optimize_beamforming(sc, q, psi, method, allow_infeasible=True, **(options or {}))
+            thr, feas = float(res.throughput), bool(res.feasible)
+        except at.InfeasibleError:
+            thr, feas = float("nan"), False
+        out.append({"wall_s": time.perf_counter() - t0, "cpu_s": time.process_time() - c0,
+                    "throughput": thr, "feasible": feas})
+    return out
+
+if __name__ == "__main__":
+    job = json.load(sys.stdin)
+    json.dump(run(job["slots"], job["psi"], job["method"]), sys.stdout)
+'''
 
 
-def summarise(rows):
-    walls = [r[0] for r in rows]
-    warm = [r for r in rows if not r[4]] or rows
-    med = statistics.median(r[0] for r in warm)
-    solver_share = sum(r[1] for r in warm) / max(sum(r[0] for r in warm), 1e-12)
+def make_slots(n: int, seed: int) -> list[dict]:
+    rng = np.random.default_rng(seed)
+    slots = []
+    for _ in range(n):
+        slots.append({
+            "altitude_m": float(rng.choice(ALTITUDES_M)),
+            "ue_seed": int(rng.integers(0, 10_000)),
+            "cell": [int(c) for c in rng.integers(0, 20, 2)],
+            "ul_qos": str(rng.choice(["echo", "clean"])),
+            "literal_thresholds": bool(rng.random() < 0.3),
+        })
+    return slots
+
+
+def run_here(slots, psi, method, options=None):
+    ns: dict = {"__name__": "bench_worker"}
+    exec(WORKER, ns)
+    return ns["run"](slots, psi, method, options)
+
+
+def run_main(main_root: str, slots, psi, method="fast"):
+    env = {**os.environ, "PYTHONPATH": main_root, "MPLBACKEND": "Agg"}
+    proc = subprocess.run([sys.executable, "-c", WORKER], input=json.dumps({"slots": slots, "psi": psi, "method": method}),
+                          capture_output=True, text=True, env=env, cwd=main_root, check=True)
+    return json.loads(proc.stdout)
+
+
+def summary(rows):
     return {
-        "median_s": med,
-        "cold_s": rows[0][0],
-        "max_s": max(walls),
-        "solver_share": solver_share,
-        "throughput": statistics.median(r[2] for r in rows),
-        "feasible": sum(r[3] for r in rows) / len(rows),
+        "median_wall_s": statistics.median(r["wall_s"] for r in rows),
+        "median_cpu_s": statistics.median(r["cpu_s"] for r in rows),
+        "max_wall_s": max(r["wall_s"] for r in rows),
+        "median_throughput": float(np.nanmedian([r["throughput"] for r in rows])),
+        "feasible": sum(r["feasible"] for r in rows) / len(rows),
     }
 
 
-def main():
+def compare(new, base):
+    """Slot by slot: this fast vs the baseline, on slots where the baseline is feasible."""
+    pairs = [(a["throughput"], b["throughput"], a["feasible"]) for a, b in zip(new, base) if b["feasible"]]
+    lower = [(a, b) for a, b, fa in pairs if not fa or a < b - 1e-6 * abs(b)]
+    higher = [(a, b) for a, b, fa in pairs if fa and a > b + 1e-6 * abs(b)]
+    ratios = [a / b for a, b, fa in pairs if fa and b > 0]
+    return {"slots": len(pairs), "lower": len(lower), "higher": len(higher),
+            "min_ratio": min(ratios) if ratios else float("nan"), "max_ratio": max(ratios) if ratios else float("nan"),
+            "lost_feasibility": sum(1 for a, b, fa in pairs if not fa)}
+
+
+def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--cells", type=int, default=20)
+    ap.add_argument("--slots", type=int, default=60)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--out", default="benchmarks/results/beamforming.md")
-    args = ap.parse_args()
-    sc = at.Scenario.paper()
-    n = sc.params.grid_n
-    rng = np.random.default_rng(args.seed)
-    cells = [tuple(int(c) for c in rng.integers(0, n, 2)) for _ in range(args.cells)]
+    ap.add_argument("--psi", default="0,1")
+    ap.add_argument("--paper-slots", type=int, default=6)
+    ap.add_argument("--main", default="/work/main", help="checkout whose aisac_teach is the baseline")
+    ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "beamforming.md"))
+    args = ap.parse_args(argv)
+    sys.path.insert(0, str(ROOT))
+    import aisac_teach as at
+
+    slots = make_slots(args.slots, args.seed)
+    load0 = os.getloadavg()[0]
     lines = [
         "# Beamforming benchmark",
         "",
-        f"`python benchmarks/bench_beamforming.py --cells {args.cells} --seed {args.seed}` on "
-        f"{platform.processor() or platform.machine()}, Python {platform.python_version()}, "
-        f"aisac_teach {at.__version__}; default scenario, the same {len(cells)} random cells for every row.",
+        f"`python benchmarks/bench_beamforming.py --slots {args.slots} --seed {args.seed} --psi {args.psi} "
+        f"--paper-slots {args.paper_slots}` on {platform.machine()}, {os.cpu_count()} CPUs, Python "
+        f"{platform.python_version()}, aisac_teach {at.__version__}; baseline `{args.main}` in a subprocess "
+        f"during the same run. Slots: altitudes {', '.join(f'{a:.0f}' for a in ALTITUDES_M)} m, random UE drops "
+        "and cells, both `ul_qos`, calibrated and printed (0.3 dB) thresholds.",
         "",
-        "| psi | method | median s/slot | cold first call s | max s | solver share | median throughput | feasible |",
+        "| psi | method | slots | median wall ms/slot | median CPU ms/slot | max wall s | median throughput | feasible |",
         "| --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
-    ratios = []
-    for psi in (0, 1):
-        stats = {}
-        for method in ("fast", "paper"):
-            stats[method] = s = summarise(run(method, sc, cells, psi))
-            lines.append(
-                f"| {psi} | {method} | {s['median_s']:.3f} | {s['cold_s']:.2f} | {s['max_s']:.2f} | "
-                f"{100 * s['solver_share']:.0f} % | {s['throughput']:.2f} | {100 * s['feasible']:.0f} % |"
-            )
+    notes, record = [], {"slots": slots, "rows": {}}
+    for psi in [int(p) for p in args.psi.split(",")]:
+        res = {
+            "fast": run_here(slots, psi, "fast"),
+            "main fast": run_main(args.main, slots, psi),
+        }
+        if args.paper_slots:
+            res["paper"] = run_here(slots[: args.paper_slots], psi, "paper")
+        for name, rows in res.items():
+            s = summary(rows)
+            lines.append(f"| {psi} | {name} | {len(rows)} | {1e3 * s['median_wall_s']:.1f} | {1e3 * s['median_cpu_s']:.1f} | "
+                         f"{s['max_wall_s']:.2f} | {s['median_throughput']:.3f} | {100 * s['feasible']:.0f} % |")
             print(lines[-1], flush=True)
-        ratios.append(f"psi = {psi}: paper / fast median time = {stats['paper']['median_s'] / stats['fast']['median_s']:.0f}x; "
-                      f"median throughput fast / paper = {stats['fast']['throughput'] / max(stats['paper']['throughput'], 1e-12):.3f}")
-    lines += ["", *[f"- {r}" for r in ratios], "",
-              "Solver share: time inside the conic solver over wall time (the rest is cvxpy compilation, "
-              "numpy and Python). The cold column is the first call of the run, which compiles the cvxpy problems."]
-    with open(args.out, "w") as fh:
-        fh.write("\n".join(lines) + "\n")
-    print("\n".join(ratios))
-    print(f"wrote {args.out}")
+        cmp_main = compare(res["fast"], res["main fast"])
+        sf, sm = summary(res["fast"]), summary(res["main fast"])
+        note = (f"psi = {psi}: main fast / fast median wall time = {sm['median_wall_s'] / sf['median_wall_s']:.1f}x "
+                f"(CPU {sm['median_cpu_s'] / sf['median_cpu_s']:.1f}x); slot by slot vs main fast on "
+                f"{cmp_main['slots']} slots: {cmp_main['lower']} lower, {cmp_main['higher']} higher, throughput "
+                f"ratio {cmp_main['min_ratio']:.6f} to {cmp_main['max_ratio']:.6f}, "
+                f"{cmp_main['lost_feasibility']} lost feasibility")
+        if "paper" in res:
+            sp = summary(res["paper"])
+            k = len(res["paper"])
+            fast_k = summary(res["fast"][:k])
+            cmp_p = compare(res["fast"][:k], res["paper"])
+            note += (f"; paper / fast median wall time on the first {k} slots = "
+                     f"{sp['median_wall_s'] / fast_k['median_wall_s']:.0f}x, fast >= paper on "
+                     f"{cmp_p['slots'] - cmp_p['lower']} of {cmp_p['slots']}")
+        notes.append(note)
+        print(note, flush=True)
+        record["rows"][str(psi)] = res
+    lines += ["", *[f"- {n}" for n in notes], "",
+              f"Load average (1 min) at start / end: {load0:.1f} / {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs; "
+              "wall times above CPU times mean the machine was shared. The first call of each method is untimed.",
+              "Per-slot data: `beamforming.json` next to this file."]
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text("\n".join(lines) + "\n")
+    out.with_suffix(".json").write_text(json.dumps(record, indent=1))
+    print(f"wrote {out}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -367,6 +367,9 @@ def solve_fast(prob: SlotProblem, rng=None, n_explore: int = 512, n_local: int =
         if st.feasible and (best is None or st.objective_nats > prob.state(best).objective_nats):
             best, best_hist = x, hist
             log.dual_powers = np.exp(t_dual - t_dual.max()) / np.exp(t_dual - t_dual.max()).sum()
+    if log.dual_powers is None and found:  # no feasible candidate: still the DL optimum's dual powers
+        t_dual = found[0][2]
+        log.dual_powers = np.exp(t_dual - t_dual.max()) / np.exp(t_dual - t_dual.max()).sum()
     closest = None
     if best is None:
         log.notes.append("no dual-search candidate met every QoS: phase 1 and the constrained ascent")

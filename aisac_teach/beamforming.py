@@ -22,7 +22,7 @@ METHODS = ("paper", "fast")
 
 #: Bump whenever a change alters what an optimiser returns (defaults, starts, tolerances):
 #: it is part of every rate-map cache key, so stale caches miss instead of serving old rates.
-RESULTS_REVISION = "2026-12-13.1"
+RESULTS_REVISION = "2026-12-15.1"
 BASELINES = ("equal_power", "random")
 
 

@@ -10,6 +10,17 @@ variables reduce to K - 1, and the search can afford many starts: the problem
 is non-concave (which UEs sit at their QoS floor is a combinatorial choice) and
 the local ascents of Alg. 2 stop at very different values from different starts.
 
+How the search runs (:func:`search_dual`): every quantity is K x K (the
+Woodbury form of the MMSE SINRs, :func:`_sinr_terms`; real arithmetic for the
+vertical ULA, :func:`_gram`); a few hundred explored dual powers, lifted to
+their QoS floors (:func:`_repair`), seed two dozen starts that one primal-dual
+interior-point method advances together (:func:`_interior_point`: analytic
+gradients and Hessians, one batched Newton step per iteration, the scheme of
+IPOPT, Waechter and Biegler 2006); when no explored point meets the floors, the
+balanced max-min point (:func:`balanced_dual_powers`) does.  The previous
+search (SLSQP from each start in turn, ~10x slower) is kept as
+:func:`search_dual_slsqp`, the reference of the tests and benchmarks.
+
 With psi = 1 the same beams serve as the starting points of the
 echo-aware ascent (:mod:`aisac_teach.bf_fast`).
 """

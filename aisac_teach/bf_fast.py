@@ -371,7 +371,16 @@ def solve_fast(prob: SlotProblem, rng=None, n_explore: int = 512, n_local: int =
         t_dual = found[0][2]
         log.dual_powers = np.exp(t_dual - t_dual.max()) / np.exp(t_dual - t_dual.max()).sum()
     closest = None
-    if best is None:
+    if best is None and not prob.psi and found:
+        # psi = 0: the candidates meet (12b) and the budget, so (P1c) failed; the echo-free UL SINR
+        # depends on the combiners alone and the MVDR ones maximise it for every UE: no beams can
+        # meet it, and phase 1 (SOCPs) would only spend time finding that out.
+        log.notes.append("psi = 0: the UL QoS (P1c) fails with the MVDR combiners, which maximise every "
+                         "UL SINR: no beams meet it")
+        closest = base.copy()
+        closest.w = found[0][1]
+        closest = update_receivers(prob, closest)
+    elif best is None:
         log.notes.append("no dual-search candidate met every QoS: phase 1 and the constrained ascent")
         x0, ok = phase_one(prob, log)
         if ok:

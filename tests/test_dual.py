@@ -170,3 +170,24 @@ def test_single_user_search_is_full_power():
     found = dual.search_dual(prob, np.random.default_rng(0))
     assert len(found) == 1
     assert np.sum(np.abs(found[0][1]) ** 2) == pytest.approx(1.0)
+
+
+def test_psi0_ul_infeasible_slot_is_reported_without_phase_one():
+    """(P1c) with psi = 0 depends on the combiners alone; the MVDR ones are each UE's best, so no beams help."""
+    sc, q, _ = problem(*SLOTS[0])  # 100 m, printed 0.3 dB thresholds: the UL QoS fails here
+    res = at.optimize_beamforming(sc, q, 0, "fast", allow_infeasible=True)
+    assert not res.feasible and any("MVDR" in n for n in res.notes)
+    assert not any("SOCP" in s or "minpower" in s for s in res.statuses)
+    m = at.evaluate(sc, q, res.beams, 0)
+    assert np.all(m.sinr_dl >= sc.params.sinr_dl_min * (1 - 1e-9))
+    bad = int(np.argmin(m.sinr_ul_clean))
+    # no random combiner gives the failing UE a better UL SINR
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        v = rng.normal(size=(sc.params.K, sc.params.Q)) + 1j * rng.normal(size=(sc.params.K, sc.params.Q))
+        v /= np.linalg.norm(v, axis=1, keepdims=True)
+        trial = at.Beams.from_vectors(np.sqrt(np.diag(res.beams.W.trace(axis1=1, axis2=2).real)) @ np.eye(sc.params.K, sc.params.Q),
+                                      v, np.zeros((sc.params.J, sc.params.Q)), v[: sc.params.J])
+        assert at.evaluate(sc, q, trial, 0).sinr_ul_clean[bad] <= m.sinr_ul_clean[bad] * (1 + 1e-9)
+    with pytest.raises(at.InfeasibleError, match="P1c"):
+        at.optimize_beamforming(sc, q, 0, "fast")

@@ -341,24 +341,32 @@ def _interior_point(G, T0, gm, mu0=1.0, mu_min=1e-10, max_iter=60, tol=1e-9, pru
     return T, it
 
 
-def _repair(G, T, gm, rounds: int = 3, margin: float = 0.05):
-    """Lift the log-power of every UE below its QoS floor (12b) by its shortfall, a few rounds.
+def _repair(G, T, gm, rounds: int = 10, margin: float = 0.05):
+    """Lift the log-power of every UE below its QoS floor (12b) by its shortfall, round after round.
 
     ``log gamma_k`` rises by ``(1 - lam_k)`` per unit of ``T_k`` (the MMSE gain
     ``q_k^-`` does not depend on ``lam_k``), so each round nearly closes the gap; the
-    others' SINRs fall a little (more interference), hence the rounds.  Explored
-    points that set a user a little too low (e.g. the subset starts) become strictly
-    feasible starts.  Returns ``(T, f, c)`` of the repaired points.
+    others' SINRs fall a little (more interference), hence the rounds (a Yates
+    power-control iteration in log form).  Only the points still below a floor
+    are re-evaluated, and after two rounds only those within a factor e^2 of it.
+    Explored points that set users a little too low (e.g. the subset starts)
+    become strictly feasible starts.  Returns ``(T, f, c)`` of the repaired points.
     """
+    T = np.array(T, float)
     lam = _softmax(T)
     _, _, _, f, c = _sinr_terms(G, lam, gm)
-    for _ in range(rounds):
-        low = c < margin
-        if not low.any():
+    act = np.flatnonzero(np.any(c < margin, axis=-1))
+    for r in range(rounds):
+        if act.size == 0:
             break
-        T = T + np.where(low, np.minimum(margin - c, 30.0) / np.maximum(1.0 - lam, 1e-3), 0.0)
-        lam = _softmax(T)
-        _, _, _, f, c = _sinr_terms(G, lam, gm)
+        ca = c[act]
+        T[act] += np.where(ca < margin, np.minimum(margin - ca, 30.0) / np.maximum(1.0 - lam[act], 1e-3), 0.0)
+        lam[act] = _softmax(T[act])
+        _, _, _, f[act], c[act] = _sinr_terms(G, lam[act], gm)
+        still = np.any(c[act] < margin, axis=-1)
+        if r >= 1:
+            still &= np.min(c[act], axis=-1) > -2.0
+        act = act[still]
     return T, f, c
 
 

@@ -399,7 +399,7 @@ def _beams_of(prob: SlotProblem, lam):
 
 
 def search_dual(prob: SlotProblem, rng, n_explore: int = 512, n_local: int = 24, warm_start=None,
-                max_iter: int = 30, n_keep: int = 6):
+                max_iter: int = 30, n_keep: int = 6, flip_steps=(2.0, 4.0)):
     """Best DL beams for psi = 0 via the dual uplink: explore, then one batched Newton ascent.
 
     Maximises ``sum_k log(1 + gamma_k(lam))`` over the simplex of dual powers
@@ -411,6 +411,8 @@ def search_dual(prob: SlotProblem, rng, n_explore: int = 512, n_local: int = 24,
     them meets (12b), the balanced point of :func:`balanced_dual_powers` (and its
     mixtures with the best explored points) seeds the ascent.  ``warm_start``:
     optional dual powers (K,) or (n, K), e.g. a neighbouring cell's, added as starts.
+    ``flip_steps``: from the best point, each UE at its floor is released by these
+    log-power steps and the ascent runs again from there (an active-set exchange).
 
     Returns a list of ``(value, w (K, Q), T (K,))`` for the ``n_keep`` best distinct
     local optima found, best first (``lam = softmax(T)`` are its dual powers).
@@ -444,8 +446,22 @@ def search_dual(prob: SlotProblem, rng, n_explore: int = 512, n_local: int = 24,
         _, _, _, _, cm = _sinr_terms(G, L, gm)
         starts = np.log(np.maximum(L[np.all(cm > 0, axis=-1)], 1e-300))
     Tf, _ = _interior_point(G, starts, gm, max_iter=max_iter)
+    _, _, _, f, c = _sinr_terms(G, _softmax(Tf), gm)
+    if flip_steps:
+        # active-set exchange: release each UE at its floor in the best point by e^s in power and
+        # climb again (a neighbouring local optimum with one floor fewer is often better and narrow)
+        best = int(np.argmax(f))
+        at_floor = np.flatnonzero(c[best] < 1e-3)
+        if at_floor.size:
+            S = np.repeat(Tf[best][None], at_floor.size * len(flip_steps), axis=0)
+            S[np.arange(S.shape[0]), np.tile(at_floor, len(flip_steps))] += np.repeat(flip_steps, at_floor.size)
+            S, _, cs = _repair(G, S, gm)
+            S = S[np.all(cs > 0, axis=-1)]
+            if S.shape[0]:
+                Ts, _ = _interior_point(G, S, gm, max_iter=max_iter)
+                Tf = np.concatenate([Tf, Ts])
+                _, _, _, f, c = _sinr_terms(G, _softmax(Tf), gm)
     lam = _softmax(Tf)
-    _, _, _, f, c = _sinr_terms(G, lam, gm)
     order = np.argsort(-f)
     found, seen = [], []
     for i in order:

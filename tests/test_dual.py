@@ -191,3 +191,15 @@ def test_psi0_ul_infeasible_slot_is_reported_without_phase_one():
         assert at.evaluate(sc, q, trial, 0).sinr_ul_clean[bad] <= m.sinr_ul_clean[bad] * (1 + 1e-9)
     with pytest.raises(at.InfeasibleError, match="P1c"):
         at.optimize_beamforming(sc, q, 0, "fast")
+
+
+def test_active_set_exchange_finds_the_narrow_better_optimum():
+    """Default scenario, cell (11, 19): from the starts alone the ascent ends at 40.576 (two UEs at
+    their floors); releasing a floor UE from that point reaches 40.619, the SLSQP search's value."""
+    sc = at.Scenario.paper()
+    prob = SlotProblem.at(sc, sc.position_of(11, 19), 0)
+    old = dual.search_dual_slsqp(prob, np.random.default_rng(0), 2048, 20)[0][0]
+    without = dual.search_dual(prob, np.random.default_rng(0), flip_steps=())[0][0]
+    with_flip = dual.search_dual(prob, np.random.default_rng(0))[0][0]
+    assert with_flip >= old - 1e-7 * abs(old)
+    assert with_flip >= without

@@ -399,7 +399,7 @@ def _beams_of(prob: SlotProblem, lam):
 
 
 def search_dual(prob: SlotProblem, rng, n_explore: int = 512, n_local: int = 24, warm_start=None,
-                max_iter: int = 30, n_keep: int = 6, flip_steps=(2.0, 4.0)):
+                max_iter: int = 30, n_keep: int = 6, flip_steps=(3.0,)):
     """Best DL beams for psi = 0 via the dual uplink: explore, then one batched Newton ascent.
 
     Maximises ``sum_k log(1 + gamma_k(lam))`` over the simplex of dual powers
@@ -458,7 +458,7 @@ def search_dual(prob: SlotProblem, rng, n_explore: int = 512, n_local: int = 24,
             S, _, cs = _repair(G, S, gm)
             S = S[np.all(cs > 0, axis=-1)]
             if S.shape[0]:
-                Ts, _ = _interior_point(G, S, gm, max_iter=max_iter)
+                Ts, _ = _interior_point(G, S, gm, max_iter=15, prune_at=5, n_polish=2)
                 Tf = np.concatenate([Tf, Ts])
                 _, _, _, f, c = _sinr_terms(G, _softmax(Tf), gm)
     lam = _softmax(Tf)

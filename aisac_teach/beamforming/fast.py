@@ -47,9 +47,9 @@ __all__ = ["solve_fast"]
 RECOVERY = "none needed: beams are optimised as vectors"
 
 
-def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 2048, n_local: int = 20, polish_iter: int = 40,
+def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: int = 24, polish_iter: int = 40,
                fallback_iter: int = 60, tol: float = 1e-7, socp_tol: float = 1e-5,
-               constrained_iter: int = 20) -> MethodOutput:
+               constrained_iter: int = 20, warm_start=None) -> MethodOutput:
     """The fast optimiser: dual-uplink search, closed-form receivers, echo-aware polish, SOCP fallback.
 
     1. :func:`aisac_teach.beamforming.dual.search_dual` finds the best DL beams of the
@@ -65,7 +65,9 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 2048, n_local: i
        ascent (SOCP steps) climbs from it, or certifies that none exists.
 
     ``rng`` (a ``numpy.random.Generator``; default ``default_rng(0)``) draws the
-    dual search's random starts.
+    dual search's random starts.  ``warm_start`` (opt-in): dual powers (K,) or (n, K), e.g.
+    ``result.dual_powers`` of a neighbouring cell, added to the starts of the dual search
+    (the cold starts stay).
 
     Returns
     -------
@@ -80,9 +82,9 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 2048, n_local: i
     t0 = time.perf_counter()
     rng = np.random.default_rng(0) if rng is None else rng
     base = update_receivers(prob, initial_beams(prob, "rzf"))
-    found = search_dual(prob, rng, n_explore, n_local)
-    best, best_hist, seen = None, [], []
-    for value, w, _ in found:
+    found = search_dual(prob, rng, n_explore, n_local, warm_start=warm_start)
+    best, best_hist, seen, dual_powers = None, [], [], None
+    for value, w, t_dual in found:
         if any(abs(value - s) <= 1e-6 * abs(value) for s in seen):
             continue
         seen.append(value)
@@ -101,9 +103,20 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 2048, n_local: i
                 hist = hist + more
         st = prob.state(x)
         if st.feasible and (best is None or st.objective_nats > prob.state(best).objective_nats):
-            best, best_hist = x, hist
+            best, best_hist, dual_powers = x, hist, _simplex(t_dual)
+    if dual_powers is None and found:  # no feasible candidate: still the DL optimum's dual powers
+        dual_powers = _simplex(found[0][2])
     closest = None
-    if best is None:
+    if best is None and not prob.psi and found:
+        # psi = 0: the candidates meet (12b) and the budget, so (P1c) failed; the echo-free UL SINR
+        # depends on the combiners alone and the MVDR ones maximise it for every UE: no beams can
+        # meet it, and phase 1 (SOCPs) would only spend time finding that out.
+        log.notes.append("psi = 0: the UL QoS (P1c) fails with the MVDR combiners, which maximise every "
+                         "UL SINR: no beams meet it")
+        closest = base.copy()
+        closest.w = found[0][1]
+        closest = update_receivers(prob, closest)
+    elif best is None:
         log.notes.append("no dual-search candidate met every QoS: phase 1 and the constrained ascent")
         start = None
         if found:
@@ -123,4 +136,10 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 2048, n_local: i
                 closest = base
     log.wall_time_s = time.perf_counter() - t0
     return MethodOutput(x=best, history_nats=best_hist, log=log, closest=closest, recovery=RECOVERY,
-                        **certification(prob, log, best))
+                        dual_powers=dual_powers, **certification(prob, log, best))
+
+
+def _simplex(t):
+    """Dual powers on the simplex from the search's log-powers ``t`` (softmax)."""
+    e = np.exp(t - t.max())
+    return e / e.sum()

@@ -11,7 +11,7 @@ is certified (see :mod:`aisac_teach.beamforming.global_opt` for the references a
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -259,17 +259,14 @@ def psi0_rescue(prob: SlotProblem, out: MethodOutput) -> MethodOutput:
     if not ok:
         log.notes.insert(0, "(P1b) certified infeasible: dual-uplink powers summing to "
                          f"{np.sum(cert):.6g} x P_max prove that the DL floors need more than P_max")
-        return MethodOutput(x=None, log=log, closest=out.closest, rank_one=out.rank_one, recovery=out.recovery,
-                            certified_infeasible=True, certificate=log.notes[0])
+        return replace(out, x=None, certified_infeasible=True, certificate=log.notes[0])
     x0 = _assemble(prob, cert, v)
     if not np.all(sinr_ul >= prob.gamma_ul * (1 - 1e-9)):
         log.notes.insert(0, "(P1c) certified infeasible: the MVDR combiners maximise every UL SINR and miss the floor")
-        return MethodOutput(x=None, log=log, closest=x0 if out.closest is None else out.closest,
-                            rank_one=out.rank_one, recovery=out.recovery, certified_infeasible=True,
-                            certificate=log.notes[0])
+        return replace(out, x=None, closest=x0 if out.closest is None else out.closest, certified_infeasible=True,
+                       certificate=log.notes[0])
     log.notes.append("the search found no feasible point; the exact psi = 0 test found one and the ascent starts there")
     if not prob.state(x0).feasible:  # rounding at the boundary: report, do not certify
-        return MethodOutput(x=None, log=log, closest=x0, rank_one=out.rank_one, recovery=out.recovery,
-                            certificate=out.certificate)
+        return replace(out, x=None, closest=x0)
     x, hist = ascend(prob, x0, log, 60, 1e-7, allow_socp=True)
-    return MethodOutput(x=x, history_nats=hist, log=log, rank_one=out.rank_one, recovery=out.recovery)
+    return replace(out, x=x, history_nats=hist, closest=None)

@@ -45,6 +45,9 @@ class MethodOutput:
         (empty lists for methods that never form covariance matrices).
     recovery : str
         How rank-one vectors were obtained from relaxed matrices (or why none was needed).
+    dual_powers : ndarray or None
+        ``"fast"``: the dual-uplink powers (K,) (sum 1) of the DL beams it kept; pass them as
+        ``warm_start=`` to a neighbouring cell's call.
     upper_bound_nats : float or None
         A certified upper bound on the slot objective (nats), for methods that prove one
         (``"global"``); None otherwise.
@@ -64,6 +67,7 @@ class MethodOutput:
     rank_one: dict = field(default_factory=_no_ratios)
     recovery: str = ""
     upper_bound_nats: float | None = None
+    dual_powers: np.ndarray | None = None
     certified_infeasible: bool = False
     certificate: str = ""
 
@@ -110,6 +114,9 @@ class BeamformingResult:
         Wall time of the call and the time reported by the conic solver.
     notes : list of str
         What happened that a reader should know (fallbacks, rejected steps).
+    dual_powers : ndarray or None
+        ``"fast"`` only: the dual-uplink powers (K,) (sum 1) of the DL beams it kept;
+        pass them as ``warm_start=`` to a neighbouring cell's call.
     upper_bound, gap : float or None
         Methods that certify their result (``"global"``) only: a certified upper bound on the
         slot throughput (bit/s/Hz, like ``throughput``) and ``(upper_bound - throughput) / upper_bound``.
@@ -130,6 +137,7 @@ class BeamformingResult:
     notes: list = field(default_factory=list)
     upper_bound: float | None = None
     gap: float | None = None
+    dual_powers: np.ndarray | None = None
 
     @property
     def throughput(self) -> float:
@@ -190,4 +198,5 @@ def build_result(prob: SlotProblem, method: str, out: MethodOutput, t0: float,
         notes=list(log.notes),
         upper_bound=upper,
         gap=gap,
+        dual_powers=out.dual_powers,
     )

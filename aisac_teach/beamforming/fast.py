@@ -49,14 +49,15 @@ RECOVERY = "none needed: beams are optimised as vectors"
 
 def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: int = 24, polish_iter: int = 40,
                fallback_iter: int = 60, tol: float = 1e-7, socp_tol: float = 1e-5,
-               constrained_iter: int = 20, warm_start=None) -> MethodOutput:
+               constrained_iter: int = 20, warm_start=None, n_polish: int = 6) -> MethodOutput:
     """The fast optimiser: dual-uplink search, closed-form receivers, echo-aware polish, SOCP fallback.
 
     1. :func:`aisac_teach.beamforming.dual.search_dual` finds the best DL beams of the
        echo-free problem from many starts (exact structure for psi = 0).
     2. V, U by their closed forms; with psi = 1 the quadratic-transform ascent
        (closed-form steps, which price the echo exactly) polishes each of the best
-       three candidates; when it stops at (P1a) or the echo QoS (not at convergence),
+       ``n_polish`` (6) distinct candidates (three missed the best polish at 3 of 400 default
+       cells, by up to 2.7 %); when it stops at (P1a) or the echo QoS (not at convergence),
        up to ``constrained_iter`` constrained SOCP steps follow (stopping at a relative
        gain of ``socp_tol``).
     3. If no candidate meets every QoS, phase 1
@@ -88,7 +89,7 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
         if any(abs(value - s) <= 1e-6 * abs(value) for s in seen):
             continue
         seen.append(value)
-        if len(seen) > (3 if prob.psi else 1):
+        if len(seen) > (n_polish if prob.psi else 1):
             break
         x = base.copy()
         x.w, x.r = w, np.zeros_like(base.r)

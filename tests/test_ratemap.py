@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 import aisac_teach as at
+import aisac_teach.reproduce.cells as cells
 import aisac_teach.reproduce.ratemap as rm
 
 CELL_M = 50.0
@@ -141,7 +142,7 @@ def test_atomic_write_leaves_no_partial_file(tmp_path, monkeypatch):
         f.write(b"PK\x03\x04 half a zip")
         raise OSError("disk full")
 
-    monkeypatch.setattr(rm, "_write_payload", crash)
+    monkeypatch.setattr(cells, "_write_npz", crash)
     with pytest.raises(OSError, match="disk full"):
         run(sc, 0, tmp_path, Counting())
     assert not path.exists()
@@ -150,9 +151,9 @@ def test_atomic_write_leaves_no_partial_file(tmp_path, monkeypatch):
     monkeypatch.undo()
     good = run(sc, 0, tmp_path, Counting())
     before = path.read_bytes()
-    monkeypatch.setattr(rm, "_write_payload", crash)
+    monkeypatch.setattr(cells, "_write_npz", crash)
     with pytest.raises(OSError):
-        rm._atomic_save(path, {"rates": np.zeros((5, 5))})
+        cells.atomic_write(path, lambda f: cells._write_npz(f, {"rates": np.zeros((5, 5))}))
     assert path.read_bytes() == before  # the old complete file is untouched
     assert [p.name for p in path.parent.iterdir()] == [path.name]
     monkeypatch.undo()
@@ -214,7 +215,7 @@ def test_parallel_run_equals_serial_and_resumes_after_a_worker_failure(tmp_path,
 
 def test_no_cache_dir_writes_nothing(tmp_path, monkeypatch):
     monkeypatch.setenv("AISAC_TEST_CACHE_PROBE", "1")
-    monkeypatch.setattr(rm, "_atomic_save", lambda *a: pytest.fail("wrote a cache file"))
+    monkeypatch.setattr(cells, "atomic_write", lambda *a: pytest.fail("wrote a cache file"))
     rm.rate_map(small_scenario(), 0, cache_dir=None, jobs=1, progress=False, backend=fake_backend)
 
 

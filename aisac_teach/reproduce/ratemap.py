@@ -17,17 +17,13 @@ Section III-B (Algs. 5 and 6) and Section III-A (Alg. 4).
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
+import functools
 import hashlib
 import json
 import numbers
 import os
 import pickle
-import tempfile
-import time
-import warnings
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 
 import numpy as np
@@ -37,6 +33,7 @@ from ..geometry import Scenario
 from ..params import _check_psi
 from ..trajectory.rates import BeamformingRates, MapRates, beamforming_rate, check_rate_value, rates_from_maps
 from .cachekey import code_key
+from .cells import CellMap, fill_cells
 
 __all__ = [
     "BeamformingRates",
@@ -45,6 +42,7 @@ __all__ = [
     "default_cache_dir",
     "rate_map",
     "rate_map_key",
+    "rate_maps",
     "rate_map_path",
     "rates_from_maps",
 ]
@@ -128,71 +126,17 @@ def rate_map_path(scenario: Scenario, psi: int, method: str = "fast", cache_dir=
     return root / "ratemaps" / f"ratemap_psi{psi}_{method}_{key}.npz"
 
 
-def _write_payload(f, arrays: dict) -> None:
-    np.savez(f, **arrays)
+def _cell_values(fns, cell, scenario, psi, method, ix, iy):
+    """The values of one cell for every map: ``cell(...)`` if given, else each rate function in turn.
 
-
-def _atomic_save(path: Path, arrays: dict) -> None:
-    """Write ``arrays`` to ``path`` so that readers see the old file or the new one, never a part.
-
-    The data go to a temporary file in the same folder, are flushed to disk and
-    then moved over ``path`` with :func:`os.replace` (atomic on POSIX and Windows).
+    The unit of work of a worker (module level, so a :func:`functools.partial` of it pickles).
     """
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            _write_payload(f, arrays)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-
-
-def _load(path: Path, key_json: str, shape) -> tuple[np.ndarray, np.ndarray] | None:
-    """(rates, done) from a cache file, or None if it is missing, unreadable or for other inputs."""
-    if not path.exists():
-        return None
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            stored_key = str(data["key"][()])
-            rates = np.array(data["rates"], dtype=float)
-            done = np.array(data["done"], dtype=bool)
-    except Exception as exc:  # a torn or foreign file: recompute, do not crash
-        warnings.warn(f"ignoring unreadable rate-map cache {path}: {exc}", RuntimeWarning, stacklevel=3)
-        return None
-    if stored_key != key_json or rates.shape != shape or done.shape != shape:
-        warnings.warn(f"ignoring rate-map cache {path}: it was written for other inputs", RuntimeWarning, stacklevel=3)
-        return None
-    return rates, done
-
-
-def _progress_bar(total, initial, desc, enabled):
-    if enabled:
-        try:
-            from tqdm.auto import tqdm
-        except ImportError:
-            pass
-        else:
-            return tqdm(total=total, initial=initial, desc=desc, unit="cell", leave=False)
-    return _NoBar()
-
-
-class _NoBar:
-    def update(self, n=1):
-        pass
-
-    def close(self):
-        pass
-
-
-def _cell_rate(fn, scenario, ix, iy, psi, method):
-    """One Alg. 4 run at cell (ix, iy): the unit of work of a worker process."""
     q = scenario.position_of(ix, iy)
-    return ix, iy, check_rate_value(fn(scenario, q, psi, method), ix, iy, psi)
+    if cell is not None:
+        values = cell(scenario, q, psi, method)
+    else:
+        values = [fn(scenario, q, psi, method) for fn in fns]
+    return [check_rate_value(v, ix, iy, psi) for v in values]
 
 
 def _check_jobs(jobs) -> int:
@@ -261,8 +205,10 @@ def rate_map(
 
     Notes
     -----
-    A backend error (or Ctrl-C) stops the run after saving every finished
-    cell; call again with the same inputs to resume.  The key covers the code
+    A cell whose backend raises (or whose worker process dies) costs that cell
+    only: every other cell is computed and saved, then the first error is raised;
+    Ctrl-C stops at once after saving what finished.  Call again with the same
+    inputs to compute only the missing cells.  The key covers the code
     that computes the map (:func:`rate_map_key`), so a changed optimiser never
     reads the maps of the old one.
 
@@ -271,6 +217,51 @@ def rate_map(
     >>> maps = {psi: rate_map(sc, psi) for psi in (0, 1)}         # doctest: +SKIP
     >>> tr = plan_trajectory(sc, 1, "dp", rates=rates_from_maps(maps))  # doctest: +SKIP
     """
+    return rate_maps(scenario, psi, method, backends=(backend,), cache_dir=cache_dir, jobs=jobs,
+                     progress=progress, flush_s=flush_s)[0]
+
+
+def rate_maps(
+    scenario: Scenario,
+    psi: int,
+    method: str = "fast",
+    *,
+    backends=(None,),
+    cell=None,
+    cache_dir=_DEFAULT,
+    jobs: int | None = None,
+    client=None,
+    progress: bool = True,
+    flush_s: float = 5.0,
+    desc: str | None = None,
+) -> list[np.ndarray]:
+    """Several rate maps of one scenario and psi at once, each in the file :func:`rate_map` uses.
+
+    Like :func:`rate_map` for every backend of ``backends`` (``None``: Alg. 4 through
+    :func:`beamforming_rate`), filled together by
+    :func:`aisac_teach.reproduce.cells.fill_cells`: a cell is computed when any map
+    lacks it; every finished cell is saved even when another fails.
+
+    Parameters
+    ----------
+    backends : sequence of callables or None
+        One map per entry; each entry's qualified name keys its file.
+    cell : callable, optional
+        ``cell(scenario, q, psi, method) -> [value per backend]`` computing all maps of
+        a cell in one go (e.g. the optimised and the equal-power rate from one Alg. 4
+        run); it must give what the backends would give, as the files are theirs.
+    client : distributed.Client, optional
+        Compute the cells on this dask cluster (``jobs`` ignored).
+    desc : str, optional
+        Label of the progress bar.
+    Other parameters
+        As :func:`rate_map`.
+
+    Returns
+    -------
+    list of ndarray, shape (grid_n, grid_n)
+        One map per backend.
+    """
     if not isinstance(scenario, Scenario):
         raise ValueError(f"scenario must be a Scenario, got {type(scenario).__name__}")
     psi = _check_psi(psi)
@@ -278,71 +269,24 @@ def rate_map(
     jobs = _check_jobs(jobs)
     if isinstance(flush_s, bool) or not isinstance(flush_s, numbers.Real) or not flush_s >= 0:
         raise ValueError(f"flush_s must be a number of seconds >= 0, got {flush_s!r}")
-    fn = backend if backend is not None else beamforming_rate
-    if jobs > 1:
+    backends = tuple(backends)
+    if not backends:
+        raise ValueError("backends must name at least one rate backend (None: Alg. 4)")
+    fns = tuple(b if b is not None else beamforming_rate for b in backends)
+    compute = functools.partial(_cell_values, fns, cell, scenario, psi, method)
+    if jobs > 1 or client is not None:
         try:
-            pickle.dumps(fn)
+            pickle.dumps(compute)
         except Exception:
             raise ValueError(
                 "backend must be picklable (a module-level function) when jobs > 1; "
                 "use jobs=1 for a lambda or closure"
             ) from None
     n = scenario.params.grid_n
-    shape = (n, n)
-
-    path = None
-    key_json = _canonical_json(_key_document(scenario, psi, method, backend))
-    rates = np.full(shape, np.nan)
-    done = np.zeros(shape, dtype=bool)
-    if cache_dir is not None:
-        path = rate_map_path(scenario, psi, method, cache_dir, backend)
-        loaded = _load(path, key_json, shape)
-        if loaded is not None:
-            rates, done = loaded
-            rates[~done] = np.nan
-
-    def flush():
-        if path is not None:
-            _atomic_save(path, {"rates": rates, "done": done, "key": np.array(key_json)})
-
-    todo = [(ix, iy) for ix in range(n) for iy in range(n) if not done[ix, iy]]
-    if not todo:
-        return rates.copy()
-
-    bar = _progress_bar(n * n, n * n - len(todo), f"rate map psi={psi}", progress)
-    last_flush = time.monotonic()
-    dirty = False
-
-    def record(ix, iy, value):
-        nonlocal last_flush, dirty
-        rates[ix, iy] = value
-        done[ix, iy] = True
-        dirty = True
-        bar.update(1)
-        if time.monotonic() - last_flush >= flush_s:
-            flush()
-            last_flush, dirty = time.monotonic(), False
-
-    try:
-        if jobs == 1 or len(todo) == 1:
-            for ix, iy in todo:
-                record(*_cell_rate(fn, scenario, ix, iy, psi, method))
-        else:
-            ex = ProcessPoolExecutor(max_workers=min(jobs, len(todo)))
-            try:
-                pending = {ex.submit(_cell_rate, fn, scenario, ix, iy, psi, method) for ix, iy in todo}
-                while pending:
-                    finished, pending = wait(pending, return_when=FIRST_COMPLETED)
-                    failed = [fut for fut in finished if fut.exception() is not None]
-                    for fut in finished:
-                        if fut.exception() is None:
-                            record(*fut.result())
-                    if failed:  # keep what finished, then stop (the cache lets a rerun resume)
-                        raise failed[0].exception()
-            finally:
-                ex.shutdown(wait=True, cancel_futures=True)
-    finally:
-        bar.close()
-        if dirty:
-            flush()
-    return rates.copy()
+    maps = [CellMap((n, n), _canonical_json(_key_document(scenario, psi, method, b)),
+                    None if cache_dir is None else rate_map_path(scenario, psi, method, cache_dir, b))
+            for b in backends]
+    where = "dask" if client is not None else f"{jobs} jobs"
+    fill_cells(maps, compute, jobs=jobs, client=client, progress=progress,
+               desc=desc or f"rate map{'s' if len(maps) > 1 else ''} psi={psi} ({where})", flush_s=flush_s)
+    return [m.values.copy() for m in maps]

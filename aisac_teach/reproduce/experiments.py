@@ -36,13 +36,10 @@ drop whose schedule admits no feasible trajectory is left out of that point
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import hashlib
 import json
 import math
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -53,6 +50,7 @@ from ..params import SystemParams
 from ..schedules import sensing_schedule
 from ..trajectory import plan_trajectory, rates_from_maps
 from .cachekey import MODEL_MODULES, code_key
+from .cells import atomic_write, progress_bar
 from .executor import _BACKENDS, Executor, equal_power_rate, random_rate
 from .settings import Settings, _with_N, grid_params, scenario_for
 
@@ -86,7 +84,7 @@ KINDS = ("optimised", "equal_power", "random")
 _FORMAT = "aisac-teach-experiments/1"
 #: Modules besides the packages whose code the figure cache key covers.
 _FIGURE_MODULES = ("aisac_teach.reproduce.experiments", "aisac_teach.reproduce.executor",
-                   "aisac_teach.reproduce.settings", "aisac_teach.reproduce.ratemap")
+                   "aisac_teach.reproduce.cells", "aisac_teach.reproduce.settings", "aisac_teach.reproduce.ratemap")
 
 
 # ----------------------------------------------------------------------------
@@ -138,16 +136,6 @@ def _curve_rows(points):
     return rows
 
 
-def _bar(iterable, desc, enabled, total=None):
-    if enabled:
-        try:
-            from tqdm.auto import tqdm
-        except ImportError:
-            return iterable
-        return tqdm(iterable, desc=desc, total=total, leave=False)
-    return iterable
-
-
 # ----------------------------------------------------------------------------
 # The figures
 # ----------------------------------------------------------------------------
@@ -157,7 +145,8 @@ def fig4(settings: Settings, ex: Executor) -> dict:
     n = sc.params.grid_n
     cells = [sc.start_cell, (n // 2, n // 2)]
     slots = []
-    for cell in _bar(cells, "fig4: Alg. 4 at two slots", ex.progress):
+    bar = progress_bar(len(cells), 0, "fig4: Alg. 4 at two slots", ex.progress)
+    for cell in cells:
         doc = {"format": _FORMAT, "fig": "fig4", "params": dataclasses.asdict(sc.params),
                "ue": sc.ue_positions.tolist(), "cell": list(cell), "outer_iter": settings.fig4_outer_iter,
                "version": _version()}
@@ -169,6 +158,8 @@ def fig4(settings: Settings, ex: Executor) -> dict:
                       "feasible": bool(res.feasible)}
             _cache_put(ex.cache_dir, "fig4", doc, cached)
         slots.append(cached)
+        bar.update(1)
+    bar.close()
     return {"figure": "fig4", "psi": 1, "method": "paper", "slots": slots}
 
 
@@ -329,17 +320,8 @@ def _cache_get(cache_dir, sub, doc):
 def _cache_put(cache_dir, sub, doc, data):
     if cache_dir is None:
         return
-    path = _cache_path(cache_dir, sub, doc)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            json.dump(_jsonable(data), f)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
+    payload = _jsonable(data)
+    atomic_write(_cache_path(cache_dir, sub, doc), lambda f: json.dump(payload, f), mode="w")
 
 
 def _jsonable(x):

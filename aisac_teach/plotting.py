@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from .channels import elevation_angle, steering_vector
+from .drawing import PATH_STYLE, draw_area, draw_trajectory
 from .geometry import Scenario
 
 __all__ = [
@@ -42,6 +43,9 @@ def _as_stack(covariances) -> np.ndarray:
 def draw_scenario(ax, scenario: Scenario, q=None, trajectory=None, show_grid=True, annotate=True, legend=True):
     """Draw the service area: grid, UEs, sensing locations, start and end (and optionally the UAV).
 
+    :func:`aisac_teach.drawing.draw_area` for a :class:`Scenario` (the reproduced figures draw
+    with the same function and styles).
+
     Parameters
     ----------
     ax : matplotlib.axes.Axes
@@ -63,34 +67,12 @@ def draw_scenario(ax, scenario: Scenario, q=None, trajectory=None, show_grid=Tru
         when given, ``"uav"``, ``"trajectory"``.
     """
     p = scenario.params
-    a = p.area_m
-    if show_grid:
-        edges = np.arange(p.grid_n + 1) * p.cell_m
-        ax.vlines(edges, 0, a, colors="0.88", linewidths=0.6, zorder=0)
-        ax.hlines(edges, 0, a, colors="0.88", linewidths=0.6, zorder=0)
-    ue, sens = scenario.ue_positions, scenario.sensing_positions
-    out = {
-        "ue": ax.plot(ue[:, 0], ue[:, 1], "o", color="tab:blue", ms=7, label="UE $k$", zorder=3)[0],
-        "sensing": ax.plot(sens[:, 0], sens[:, 1], "^", color="tab:red", ms=9, label="sensing location $j$", zorder=3)[0],
-        "start": ax.plot(*p.q_start, "s", color="tab:green", ms=9, label=r"start $\mathbf{q}_I$", zorder=3)[0],
-        "end": ax.plot(*p.q_end, "D", color="tab:purple", ms=8, label=r"end $\mathbf{q}_F$", zorder=3)[0],
-    }
-    if annotate:
-        for k, (x, y) in enumerate(ue):
-            ax.annotate(str(k + 1), (x, y), textcoords="offset points", xytext=(5, 4), fontsize=8, color="tab:blue")
-        for j, (x, y) in enumerate(sens):
-            ax.annotate(str(j + 1), (x, y), textcoords="offset points", xytext=(5, 4), fontsize=8, color="tab:red")
+    out = draw_area(ax, area_m=p.area_m, grid_n=p.grid_n, ue_positions=scenario.ue_positions,
+                    sensing_positions=scenario.sensing_positions, q_start=p.q_start, q_end=p.q_end, q=q,
+                    show_grid=show_grid, annotate=annotate, legend=False)
     if trajectory is not None:
-        t = np.asarray(trajectory, dtype=float)
-        out["trajectory"] = ax.plot(t[:, 0], t[:, 1], ".-", color="k", lw=1.2, ms=4, label="trajectory", zorder=2)[0]
-    if q is not None:
-        q = np.asarray(q, dtype=float)
-        out["uav"] = ax.plot(q[0], q[1], "*", color="k", ms=14, label="UAV", zorder=4)[0]
-    ax.set_xlim(0, a)
-    ax.set_ylim(0, a)
-    ax.set_aspect("equal")
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
+        out["trajectory"] = draw_trajectory(ax, trajectory, "trajectory", table={"trajectory": PATH_STYLE},
+                                            markers=True, hover=False, lw=1.2)["path"]
     if legend:
         ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8, frameon=False)
     return out

@@ -250,7 +250,8 @@ def test_a_method_without_readable_source_cannot_be_cached_silently(monkeypatch)
 # the layers of the tree
 # ----------------------------------------------------------------------------
 MODEL = {"errors", "params", "geometry", "channels", "metrics", "schedules"}
-LAYER = {**{m: 0 for m in MODEL}, "beamforming": 1, "trajectory": 1, "reproduce": 2, "plotting": 3, "examples": 3}
+LAYER = {**{m: 0 for m in MODEL}, "drawing": 0, "beamforming": 1, "trajectory": 1, "reproduce": 2,
+         "plotting": 3, "examples": 3}
 
 
 def _top(path: pathlib.Path) -> str:
@@ -305,3 +306,67 @@ def test_each_subpackage_lists_its_public_names():
                                    for n in mod.__all__), name
     for n in at.__all__:
         assert hasattr(at, n), n
+
+
+# ----------------------------------------------------------------------------
+# one figure with a toy scheme and a toy method; a toy baseline
+# ----------------------------------------------------------------------------
+def fast_light(prob, *, rng, **options):
+    """Toy method: the fast method with a short exploration (a contributor's cheaper variant)."""
+    from aisac_teach.beamforming.fast import solve_fast
+
+    return solve_fast(prob, rng=rng, n_explore=64, n_local=4)
+
+
+def test_a_registered_scheme_and_method_run_through_a_figure(monkeypatch, tmp_path):
+    from aisac_teach.reproduce import experiments as E
+    from aisac_teach.reproduce import figures as F
+
+    monkeypatch.setitem(bf.METHODS, "light", fast_light)
+    monkeypatch.setitem(trj.SCHEMES, "lowest", lowest_row_first)
+    s = E.Settings.tiny(method="light", schemes=("lowest", "dp"), periods=(5,))
+    with E.Executor(jobs=1, cache_dir=tmp_path, progress=False) as ex:
+        d5 = E.run_figure("fig5", s, ex)
+        d6 = E.run_figure("fig6a", s, ex)
+    # the figure's maps are the registered method's rate maps, in the files rate_map reads
+    sc = E.scenario_for(s, s.ue_seed, T=1)
+    for psi in (0, 1):
+        m = at.rate_map(sc, psi, "light", cache_dir=tmp_path, jobs=1, progress=False)
+        np.testing.assert_array_equal(np.array(d5["maps"][str(psi)], float), np.where(np.isfinite(m), m, np.nan))
+    assert np.isfinite(np.array(d5["maps"]["0"], float)).any()
+    # the toy scheme is planned, checked and scored like the built-ins, and never beats the optimum
+    got = {(t["psi"], t["scheme"]): t for t in d5["trajectories"]}
+    assert set(got) == {(psi, sch) for psi in (0, 1) for sch in ("lowest", "dp")}
+    for psi in (0, 1):
+        if got[(psi, "lowest")]["cells"] is not None:
+            assert at.is_valid_path(E.scenario_for(s, s.ue_seed, T=s.fig5_T), got[(psi, "lowest")]["cells"])
+            assert got[(psi, "lowest")]["average"] <= got[(psi, "dp")]["average"] + 1e-9
+    assert {r["scheme"] for r in d6["rows"]} == {"lowest", "dp"}
+    # and drawn: the toy scheme gets a plain style with its own name in the legend
+    import matplotlib
+
+    matplotlib.use("Agg")
+    fig = F.draw("fig6a", d6)
+    labels = fig.axes[0].get_legend_handles_labels()[1]
+    assert any(lab.startswith("lowest") for lab in labels) and any(lab.startswith("DP optimum") for lab in labels)
+    matplotlib.pyplot.close(fig)
+
+
+def test_a_registered_baseline_runs_through_baseline_beamforming(monkeypatch):
+    def half_power(scenario, q, psi, *, reference=None, seed=0):
+        """Toy baseline: the equal-power beams at half the power."""
+        b = bf.BASELINES["equal_power"](scenario, q, psi, reference=reference, seed=seed)
+        return at.Beams(W=0.5 * b.W, V=b.V, R=b.R, U=b.U)
+
+    monkeypatch.setitem(bf.BASELINES, "half_power", half_power)
+    sc = small_scenario(grid_n=3, N=3)
+    q = sc.position_of(1, 1)
+    ref = at.optimize_beamforming(sc, q, 0, "fast", allow_infeasible=True).beams
+    half = at.baseline_beamforming(sc, q, 0, "half_power", reference=ref)
+    full = at.baseline_beamforming(sc, q, 0, "equal_power", reference=ref)
+    assert half.method == "half_power"
+    # re-evaluated by the model: half the transmit power of the equal-power beams
+    assert np.trace(half.beams.W.sum(axis=0)).real == pytest.approx(0.5 * np.trace(full.beams.W.sum(axis=0)).real)
+    assert half.throughput == pytest.approx(at.evaluate(sc, q, half.beams, 0).throughput, rel=1e-12)
+    with pytest.raises(ValueError, match=r"kind must be one of \('equal_power', 'random', 'half_power'\)"):
+        at.baseline_beamforming(sc, q, 0, "zf")

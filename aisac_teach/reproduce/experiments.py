@@ -77,8 +77,8 @@ __all__ = [
 ]
 
 FIGURES = ("fig4", "fig5", "fig6a", "fig6b", "fig7", "fig8")
-#: The schemes of every trajectory figure: the paper's three and the exact optimum.
-SCHEMES_SHOWN = ("optt1", "optt2", "fixst", "dp")
+#: The default schemes of every trajectory figure (``Settings.schemes``): the paper's three and the exact optimum.
+SCHEMES_SHOWN = Settings.schemes
 #: Beamforming kinds of Fig. 8.
 KINDS = ("optimised", "equal_power", "random")
 _FORMAT = "aisac-teach-experiments/1"
@@ -169,7 +169,7 @@ def fig5(settings: Settings, ex: Executor) -> dict:
     maps = _maps(ex, sc, settings.method)
     trajs = []
     for psi in (0, 1):
-        for scheme in SCHEMES_SHOWN:
+        for scheme in settings.schemes:
             tr = _plan(sc, psi, scheme, maps)
             trajs.append({
                 "psi": psi, "scheme": scheme,
@@ -181,6 +181,7 @@ def fig5(settings: Settings, ex: Executor) -> dict:
             })
     return {"figure": "fig5", "T": settings.fig5_T, "grid_n": sc.params.grid_n, "area_m": sc.params.area_m,
             "ue_positions": sc.ue_positions.tolist(), "sensing_positions": sc.sensing_positions.tolist(),
+            "q_start_m": list(sc.params.q_start), "q_end_m": list(sc.params.q_end),
             "maps": {str(k): np.where(np.isfinite(v), v, np.nan).tolist() for k, v in maps.items()},
             "feasible_cells": {str(k): int(np.isfinite(v).sum()) for k, v in maps.items()},
             "trajectories": trajs}
@@ -195,11 +196,11 @@ def fig6a(settings: Settings, ex: Executor) -> dict:
         for T in settings.periods:
             scT = _with_N(sc, T)
             for psi in (0, 1):
-                for scheme in SCHEMES_SHOWN:
+                for scheme in settings.schemes:
                     tr = _plan(scT, psi, scheme, maps)
                     per.setdefault((T, psi, scheme), []).append(None if tr is None else tr.average)
     points = [{"x": T, "scheme": s, "kind": "optimised", "schedule": f"psi={psi}", "values": per[(T, psi, s)]}
-              for T in settings.periods for psi in (0, 1) for s in SCHEMES_SHOWN]
+              for T in settings.periods for psi in (0, 1) for s in settings.schemes]
     return {"figure": "fig6a", "x_name": "T_s", "x": list(settings.periods), "rows": _curve_rows(points)}
 
 
@@ -211,11 +212,11 @@ def fig6b(settings: Settings, ex: Executor) -> dict:
             sc = scenario_for(settings, seed, grid_n=g, T=settings.grid_T)
             maps = _maps(ex, sc, settings.method)
             for psi in (0, 1):
-                for scheme in SCHEMES_SHOWN:
+                for scheme in settings.schemes:
                     tr = _plan(sc, psi, scheme, maps)
                     per.setdefault((g, psi, scheme), []).append(None if tr is None else tr.average)
     points = [{"x": g, "scheme": s, "kind": "optimised", "schedule": f"psi={psi}", "values": per[(g, psi, s)]}
-              for g in settings.grid_numbers for psi in (0, 1) for s in SCHEMES_SHOWN]
+              for g in settings.grid_numbers for psi in (0, 1) for s in settings.schemes]
     return {"figure": "fig6b", "x_name": "grid_n", "x": list(settings.grid_numbers), "T_s": settings.grid_T,
             "rows": _curve_rows(points)}
 
@@ -228,11 +229,11 @@ def fig7(settings: Settings, ex: Executor) -> dict:
         maps = _maps(ex, sc, settings.method)
         for policy in (1, 2, 3, 4):
             schedule = sensing_schedule(policy, sc.params.N)
-            for scheme in SCHEMES_SHOWN:
+            for scheme in settings.schemes:
                 tr = _plan(sc, schedule, scheme, maps)
                 per.setdefault((policy, scheme), []).append(None if tr is None else tr.average)
     points = [{"x": pol, "scheme": s, "kind": "optimised", "schedule": f"policy {pol}", "values": per[(pol, s)]}
-              for pol in (1, 2, 3, 4) for s in SCHEMES_SHOWN]
+              for pol in (1, 2, 3, 4) for s in settings.schemes]
     return {"figure": "fig7", "x_name": "policy", "x": [1, 2, 3, 4], "T_s": settings.T, "rows": _curve_rows(points)}
 
 
@@ -245,11 +246,11 @@ def fig8(settings: Settings, ex: Executor) -> dict:
             for kind in ("equal_power", "optimised", "random"):  # the pair first: one Alg. 4 run per cell
                 maps = _maps(ex, sc, settings.method, kind)
                 for psi in (0, 1):
-                    for scheme in SCHEMES_SHOWN:
+                    for scheme in settings.schemes:
                         tr = _plan(sc, psi, scheme, maps)
                         per.setdefault((Q, kind, psi, scheme), []).append(None if tr is None else tr.average)
     points = [{"x": Q, "scheme": s, "kind": k, "schedule": f"psi={psi}", "values": per[(Q, k, psi, s)]}
-              for Q in settings.antennas for k in KINDS for psi in (0, 1) for s in SCHEMES_SHOWN]
+              for Q in settings.antennas for k in KINDS for psi in (0, 1) for s in settings.schemes]
     return {"figure": "fig8", "x_name": "Q", "x": list(settings.antennas), "T_s": settings.T,
             "rows": _curve_rows(points)}
 

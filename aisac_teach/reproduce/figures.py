@@ -12,7 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["CAPTIONS", "draw", "save", "write_csv", "SCHEME_LABELS"]
+from ..drawing import BASELINE_STYLES, draw_area, draw_trajectory, style
+
+__all__ = ["CAPTIONS", "draw", "save", "write_csv"]
 
 #: The paper's captions.
 CAPTIONS = {
@@ -24,10 +26,7 @@ CAPTIONS = {
     "fig8": "Fig. 8: Average system throughput of different schemes versus different antenna numbers "
             "((a) psi = 0, (b) psi = 1).",
 }
-SCHEME_LABELS = {"optt1": "OptT1", "optt2": "OptT2", "fixst": "FixST", "dp": "DP optimum"}
-_MARK = {"optt1": "o", "optt2": "s", "fixst": "^", "dp": "*"}
-_COL = {"optt1": "C0", "optt2": "C1", "fixst": "C2", "dp": "k"}
-_KIND_STYLE = {"optimised": "-", "equal_power": "--", "random": ":"}
+_SCHEDULE_LS = {"psi=0": "-", "psi=1": "--"}
 _XLABEL = {"T_s": "period T (s)", "grid_n": "grid number (cells per side)", "Q": "antenna number Q",
            "policy": "sensing policy"}
 
@@ -46,12 +45,18 @@ def _series(data, **match):
     return x, m, lo, hi
 
 
-def _line(ax, data, label, style="-", **match):
+def _schemes(data):
+    """The schemes of a figure's data, in the order the data lists them (the settings' order)."""
+    rows = data["rows"] if "rows" in data else data["trajectories"]
+    return list(dict.fromkeys(r["scheme"] for r in rows))
+
+
+def _line(ax, data, label, ls="-", **match):
     x, m, lo, hi = _series(data, **match)
-    s = match.get("scheme", "optt1")
-    ax.plot(x, m, style, marker=_MARK[s], color=_COL[s], label=label, ms=5)
+    st = style(match["scheme"])
+    ax.plot(x, m, ls=ls, marker=st.marker, color=st.color, label=label, ms=5)
     if np.any(hi > lo):
-        ax.fill_between(x, lo, hi, color=_COL[s], alpha=0.15, lw=0)
+        ax.fill_between(x, lo, hi, color=st.color, alpha=0.15, lw=0)
 
 
 def _fig4(data):
@@ -75,26 +80,22 @@ def _fig5(data):
     fig, axes = plt.subplots(1, 2, figsize=(10, 4.6), sharey=True)
     a = data["area_m"]
     n = data["grid_n"]
-    ue = np.array(data["ue_positions"])
-    sens = np.array(data["sensing_positions"])
     for ax, psi in zip(axes, (0, 1)):
         m = np.array([[_f(v) for v in row] for row in data["maps"][str(psi)]])
         im = ax.imshow(m.T, origin="lower", extent=(0, a, 0, a), cmap="Greys", alpha=0.45, interpolation="nearest")
+        draw_area(ax, area_m=a, grid_n=n, ue_positions=data["ue_positions"],
+                  sensing_positions=data["sensing_positions"], q_start=data["q_start_m"], q_end=data["q_end_m"],
+                  show_grid=False, annotate=False, legend=False)
         for t in data["trajectories"]:
             if t["psi"] != psi or t["positions"] is None:
                 continue
-            p = np.array(t["positions"])
             s = t["scheme"]
-            ax.plot(p[:, 0], p[:, 1], marker=_MARK[s], color=_COL[s], ms=4, lw=1.4 if s != "dp" else 1.0,
-                    ls="-" if s != "dp" else "--", label=f"{SCHEME_LABELS[s]} ({t['average']:.1f})")
-        ax.scatter(ue[:, 0], ue[:, 1], marker="x", color="C3", label="UEs", zorder=5)
-        ax.scatter(sens[:, 0], sens[:, 1], marker="D", facecolor="none", edgecolor="C4", label="sensing", zorder=5)
-        ax.set_xlim(0, a)
-        ax.set_ylim(0, a)
-        ax.set_aspect("equal")
+            draw_trajectory(ax, t["positions"], s, label=f"{style(s).label} ({t['average']:.1f})", markers=True,
+                            lw=1.4)
         ax.set_title(f"psi = {psi}, T = {data['T']} s, {n} x {n} grid")
-        ax.set_xlabel("x (m)")
         ax.legend(fontsize=7, loc="upper left")
+    for ax in axes[1:]:
+        ax.set_ylabel("")
     axes[0].set_ylabel("y (m)")
     fig.colorbar(im, ax=axes, fraction=0.03, label="slot throughput (bit/s/Hz)")
     return fig
@@ -104,9 +105,9 @@ def _curves(data, title):
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6, 4))
-    for sched, style in (("psi=0", "-"), ("psi=1", "--")):
-        for s in SCHEME_LABELS:
-            _line(ax, data, f"{SCHEME_LABELS[s]}, {sched.replace('=', ' = ')}", style, scheme=s, schedule=sched,
+    for sched, ls in _SCHEDULE_LS.items():
+        for s in _schemes(data):
+            _line(ax, data, f"{style(s).label}, {sched.replace('=', ' = ')}", ls, scheme=s, schedule=sched,
                   kind="optimised")
     ax.set_xlabel(_XLABEL[data["x_name"]])
     ax.set_ylabel("average system throughput (bit/s/Hz)")
@@ -121,12 +122,12 @@ def _fig7(data):
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6, 4))
-    schemes = list(SCHEME_LABELS)
+    schemes = _schemes(data)
     width = 0.8 / len(schemes)
     for i, s in enumerate(schemes):
         x, m, lo, hi = _series(data, scheme=s)
         err = np.vstack([m - lo, hi - m])
-        ax.bar(x + (i - (len(schemes) - 1) / 2) * width, m, width, color=_COL[s], label=SCHEME_LABELS[s],
+        ax.bar(x + (i - (len(schemes) - 1) / 2) * width, m, width, color=style(s).color, label=style(s).label,
                yerr=err if np.any(err > 0) else None, capsize=2)
     ax.set_xticks([1, 2, 3, 4])
     ax.set_xticklabels([f"Policy {p}" for p in (1, 2, 3, 4)])
@@ -142,9 +143,11 @@ def _fig8(data):
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
     for ax, sched in zip(axes, ("psi=0", "psi=1")):
-        for k, style in _KIND_STYLE.items():
-            for s in SCHEME_LABELS:
-                _line(ax, data, f"{SCHEME_LABELS[s]}-{k.replace('_', ' ')}", style, scheme=s, kind=k, schedule=sched)
+        kinds = list(dict.fromkeys(r["kind"] for r in data["rows"]))
+        for k in kinds:
+            for s in _schemes(data):
+                _line(ax, data, f"{style(s).label}-{style(k, BASELINE_STYLES).label}", style(k, BASELINE_STYLES).ls,
+                      scheme=s, kind=k, schedule=sched)
         ax.set_xlabel(_XLABEL["Q"])
         ax.set_xticks(data["x"])
         ax.set_title(sched.replace("=", " = "))

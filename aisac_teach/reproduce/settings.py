@@ -42,7 +42,9 @@ class Settings:
     fig4_outer_iter: int = 10  #: outer iterations of Alg. 4 in Fig. 4
     drops: int = 1  #: Monte Carlo UE placements
     ue_seed: int = CALIBRATED_UE_SEED  #: seed of the first drop
-    method: str = "fast"  #: beamforming method of the rate maps
+    method: str = "fast"  #: beamforming method of the rate maps (a key of aisac_teach.beamforming.METHODS)
+    #: trajectory schemes of every trajectory figure (keys of aisac_teach.trajectory.SCHEMES), in legend order
+    schemes: tuple = ("optt1", "optt2", "fixst", "dp")
 
     @classmethod
     def full(cls, **changes) -> "Settings":

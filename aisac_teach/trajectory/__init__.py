@@ -47,7 +47,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..geometry import Scenario
-from .grid import geometric_reach, grid_moves, min_moves
+from .grid import geometric_reach, grid_moves, local_maxima, min_moves
 from .rates import BeamformingRates, MapRates, beamforming_rate, rates_from_maps
 from .schemes import SCHEMES
 from .search import SearchContext, reachable_cells
@@ -62,6 +62,8 @@ __all__ = [
     "check_path",
     "geometric_reach",
     "grid_moves",
+    "is_valid_path",
+    "local_maxima",
     "min_moves",
     "plan_trajectory",
     "rates_from_maps",
@@ -162,6 +164,21 @@ def check_path(ctx: SearchContext, cells, scheme: str = "scheme") -> np.ndarray:
             raise ValueError(f"{scheme}: slot {t + 1} (psi = {ctx.psi[t]}) is at cell {cell(t)}, "
                              "where the slot's QoS cannot be met")
     return arr
+
+
+def is_valid_path(scenario: Scenario, cells, psi=0, rates=None) -> bool:
+    """Whether :func:`check_path` accepts ``cells`` as a trajectory of ``scenario``.
+
+    With ``rates=None`` only the geometry is checked (N cells in the grid, q_I to q_F,
+    one allowed move per slot: constraints (Pf), (Pg)); with ``rates`` (anything
+    :func:`plan_trajectory` accepts) also that every slot's cell is feasible at its psi.
+    """
+    ctx = SearchContext(scenario, psi, rates if rates is not None else (lambda ix, iy, psi_t: 0.0))
+    try:
+        check_path(ctx, cells)
+    except ValueError:
+        return False
+    return True
 
 
 def plan_trajectory(scenario: Scenario, psi, scheme: str, rates=None) -> Trajectory:

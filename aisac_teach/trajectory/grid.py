@@ -22,7 +22,7 @@ import numpy as np
 from ..geometry import Scenario
 from ..params import SystemParams
 
-__all__ = ["check_cell", "geometric_reach", "grid_moves", "min_moves", "shift"]
+__all__ = ["check_cell", "geometric_reach", "grid_moves", "local_maxima", "min_moves", "shift"]
 
 
 def grid_moves(params: SystemParams) -> np.ndarray:
@@ -124,3 +124,33 @@ def check_cell(name, cell, grid_n):
     if not (0 <= ix < grid_n and 0 <= iy < grid_n):
         raise ValueError(f"{name} must have indices in [0, {grid_n - 1}], got {cell!r}")
     return ix, iy
+
+
+def local_maxima(rate_map, moves) -> list[tuple[int, int]]:
+    """The cells of a rate map whose rate is at least that of every cell one move away.
+
+    These are where a greedy search (OptT2, Alg. 6) can settle and hover: no single move
+    raises the slot throughput.  Infeasible cells (``-inf``, NaN) are never maxima.
+
+    Parameters
+    ----------
+    rate_map : (n0, n1) array_like
+        ``[ix, iy]`` -> slot throughput (e.g. :func:`aisac_teach.rate_map`).
+    moves : (M, 2) array_like of int
+        The moves of one slot (:func:`grid_moves`); hovering ``(0, 0)`` is ignored.
+
+    Returns
+    -------
+    list of (ix, iy)
+        In increasing ``(ix, iy)`` order.
+    """
+    m = np.asarray(rate_map, dtype=float)
+    if m.ndim != 2:
+        raise ValueError(f"rate_map must be a 2-D array [ix, iy], got shape {m.shape}")
+    mv = np.asarray(moves, dtype=int).reshape(-1, 2)
+    vals = np.where(np.isnan(m), -np.inf, m)
+    best = np.full(m.shape, -np.inf)  # the best neighbour of every cell
+    for dx, dy in mv.tolist():
+        if (dx, dy) != (0, 0):
+            best = np.maximum(best, shift(vals, dx, dy, -np.inf))
+    return [(int(ix), int(iy)) for ix, iy in np.argwhere(np.isfinite(vals) & (vals >= best))]

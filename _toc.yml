@@ -21,4 +21,5 @@ parts:
     chapters:
       - file: book/assumptions
       - file: book/instructors
+      - file: book/architecture
       - file: book/bibliography

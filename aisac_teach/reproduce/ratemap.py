@@ -254,8 +254,8 @@ def rate_maps(
         Compute the cells on this dask cluster (``jobs`` ignored).
     desc : str, optional
         Label of the progress bar.
-    Other parameters
-        As :func:`rate_map`.
+    scenario, psi, method, cache_dir, jobs, progress, flush_s
+        As in :func:`rate_map`.
 
     Returns
     -------

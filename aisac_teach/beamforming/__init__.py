@@ -9,6 +9,7 @@ Layout of this package (the algorithm layer; it imports only the model modules):
   the SDR tools, the closed-form receivers, the uplink-downlink duality, the SOCP W step;
 * :mod:`.paper` (Alg. 4 with SDPs) and :mod:`.fast` (the same problem, fastest exact means):
   the methods, each ``method(prob, *, rng, **options) -> MethodOutput``;
+* :mod:`.global_opt`: the certified psi = 0 optimum (``"global"``), the exact psi = 0 QoS test;
 * :mod:`.result`: :class:`MethodOutput`, :class:`BeamformingResult`, :func:`build_result`;
 * :mod:`.baselines`: the benchmark beamformers of Fig. 8.
 
@@ -28,6 +29,8 @@ from ..geometry import Scenario
 from ..params import _check_psi
 from .baselines import BASELINES, baseline_beamforming
 from .fast import solve_fast
+from .global_opt import solve_certified
+from .qos import psi0_rescue
 from .paper import solve_paper
 from .problem import SlotProblem, SlotState, VectorBeams
 from .result import BeamformingResult, MethodOutput, build_result
@@ -61,6 +64,7 @@ __all__ = [
 METHODS: dict = {
     "paper": solve_paper,
     "fast": solve_fast,
+    "global": solve_certified,
 }
 
 
@@ -95,7 +99,12 @@ def optimize_beamforming(
         each step accepted only if feasible and not worse
         (:mod:`aisac_teach.beamforming.paper`).  ``"fast"``: the same problem via the
         uplink-downlink duality, closed-form receivers and SOCP steps
-        (:mod:`aisac_teach.beamforming.fast`).
+        (:mod:`aisac_teach.beamforming.fast`).  ``"global"`` (psi = 0 only): the certified
+        optimum by branch and bound (:mod:`aisac_teach.beamforming.global_opt`), with
+        ``result.upper_bound`` and ``result.gap <= tol``; options ``tol`` (1e-3),
+        ``time_limit_s`` (600; when hit, ``gap`` is what was certified so far),
+        ``max_boxes``.  With psi = 0 an :class:`InfeasibleError` of every method
+        is certified: the QoS is decided exactly before raising.
     allow_infeasible : bool
         With False (default) a slot whose QoS cannot be met raises
         :class:`InfeasibleError` naming the failed constraints; with True it
@@ -123,4 +132,6 @@ def optimize_beamforming(
     t0 = time.perf_counter()
     prob = SlotProblem(scenario.params, channels(scenario, q), psi)
     out = METHODS[method](prob, rng=np.random.default_rng(seed), **options)
+    if isinstance(out, MethodOutput) and out.x is None and psi == 0 and not out.certified_infeasible:
+        out = psi0_rescue(prob, out)  # psi = 0 QoS is decidable: certify, or climb from the certified point
     return build_result(prob, method, out, t0, allow_infeasible)

@@ -59,6 +59,7 @@ SCHEME_STYLES = {
 METHOD_STYLES = {
     "paper": Style("paper (Alg. 4, SDPs)", "tab:blue", "o", "-"),
     "fast": Style("fast (duality, SOCP)", "tab:green", "s", "--"),
+    "global": Style("global (branch and bound)", "tab:purple", "D", ":"),
 }
 #: Beamforming kinds of Fig. 8: the optimised beams and the baselines
 #: (keys of :data:`aisac_teach.beamforming.BASELINES`); the line style tells them apart.

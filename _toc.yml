@@ -21,6 +21,7 @@ parts:
   - caption: Reference
     chapters:
       - file: book/assumptions
+      - file: book/faults
       - file: book/instructors
       - file: book/architecture
       - file: book/bibliography

@@ -146,6 +146,14 @@ def evaluate(scenario: Scenario, q, beams: Beams, psi: int) -> Metrics:
     Returns
     -------
     Metrics
+
+    Raises
+    ------
+    ValueError
+        ``q`` not a finite point inside the area, beams of the wrong shape, or metrics that
+        come out NaN or infinite (never returned silently).
+    TypeError
+        ``beams`` is not a :class:`Beams`.
     """
     return evaluate_channels(scenario.params, channels(scenario, q), beams, psi)
 
@@ -154,6 +162,8 @@ def evaluate_channels(params, ch: Channels, beams: Beams, psi: int) -> Metrics:
     """:func:`evaluate` on precomputed channels (used inside the optimisers)."""
     p = params
     psi = _check_psi(psi)
+    if not isinstance(beams, Beams):
+        raise TypeError(f"beams must be a Beams (e.g. optimize_beamforming(...).beams), got {type(beams).__name__}")
     if beams.K != p.K or beams.J != p.J or beams.Q != p.Q:
         raise ValueError(
             f"beams have K={beams.K}, J={beams.J}, Q={beams.Q}; the scenario needs K={p.K}, J={p.J}, Q={p.Q}"
@@ -197,6 +207,7 @@ def evaluate_channels(params, ch: Channels, beams: Beams, psi: int) -> Metrics:
     rate_ul = weights[1] * np.log2(1.0 + sinr_ul_echo) + weights[2] * np.log2(1.0 + sinr_ul_clean)
     power = float(np.einsum("kqq->", W).real + psi * np.einsum("jqq->", R).real)
 
+    _check_finite(p, psi, sinr_dl, sinr_ul_echo, sinr_ul_clean, sinr_sens, rate_dl, rate_ul, power)
     violations = _violations(p, psi, sinr_dl, sinr_ul_echo, sinr_ul_clean, sinr_sens, power)
     return Metrics(
         psi=psi,
@@ -210,6 +221,25 @@ def evaluate_channels(params, ch: Channels, beams: Beams, psi: int) -> Metrics:
         power_w=power,
         violations=tuple(violations),
     )
+
+
+def _check_finite(p, psi, sinr_dl, sinr_ul_echo, sinr_ul_clean, sinr_sens, rate_dl, rate_ul, power):
+    """Raise a ``ValueError`` instead of returning NaN / inf metrics (no public function returns NaN silently).
+
+    Inside the validated parameter ranges this never fires; it guards custom channels or beams
+    and link budgets whose covariances double precision cannot resolve.
+    """
+    parts = {"sinr_dl": sinr_dl, "sinr_ul_echo": sinr_ul_echo, "sinr_ul_clean": sinr_ul_clean,
+             "rate_dl": rate_dl, "rate_ul": rate_ul, "power_w": np.asarray(power)}
+    if psi:
+        parts["sinr_sens"] = sinr_sens
+    bad = [name for name, arr in parts.items() if not np.all(np.isfinite(arr))]
+    if bad:
+        raise ValueError(
+            f"evaluate: {', '.join(bad)} not finite (NaN or inf): beams with huge entries or all-zero "
+            f"combiners, or a link budget beyond double precision (peak SNR {p.peak_snr_db:.1f} dB, "
+            f"peak echo SNR {p.peak_echo_snr_db:.1f} dB); check the beams, or raise noise_dbm"
+        )
 
 
 def ul_qos_sinr(params, psi: int, sinr_ul_echo, sinr_ul_clean):

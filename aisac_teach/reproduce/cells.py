@@ -20,6 +20,7 @@ map, an equal-power map, ...).  :class:`CellMap` is one such map with its cache 
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import os
 import tempfile
 import time
@@ -60,6 +61,19 @@ def _write_npz(f, arrays: dict) -> None:
     np.savez(f, **arrays)
 
 
+def _checksum(values, done, key) -> str:
+    """sha256 over the values of a map (values as float64, done as bytes, the key), stored with it.
+
+    :class:`CellMap` recomputes it on load: a file edited or corrupted after it was written
+    (values that still load, but are not what was computed) fails it and is recomputed.
+    """
+    h = hashlib.sha256()
+    h.update(np.ascontiguousarray(values, dtype="<f8").tobytes())
+    h.update(np.ascontiguousarray(done, dtype=bool).astype(np.uint8).tobytes())
+    h.update(str(np.asarray(key)[()]).encode())
+    return h.hexdigest()
+
+
 # ----------------------------------------------------------------------------
 # Progress
 # ----------------------------------------------------------------------------
@@ -96,13 +110,17 @@ class CellMap:
         Everything the values depend on, as canonical JSON; stored in the file and
         compared on load, so a file written for other inputs is never read.
     path : path-like or None
-        The ``.npz`` file (None: in memory only).
+        The ``.npz`` file (None: in memory only).  It holds ``rates``, ``done``, ``key`` and
+        ``checksum`` (sha256 of the three, checked on load).
+    what : str
+        What the file is, for the warnings (e.g. ``"rate-map cache"``).
     """
 
-    def __init__(self, shape, key_json: str, path=None):
+    def __init__(self, shape, key_json: str, path=None, what: str = "cache"):
         self.shape = tuple(shape)
         self.key_json = str(key_json)
         self.path = None if path is None else Path(path)
+        self.what = str(what)
         self.values = np.full(self.shape, np.nan)
         self.done = np.zeros(self.shape, dtype=bool)
         self.dirty = False
@@ -112,20 +130,36 @@ class CellMap:
             self.values[~self.done] = np.nan
 
     def _load(self):
+        """(values, done) from the file, or None if it is missing, unreadable, for other inputs or fails its checksum.
+
+        Each rejection is one ``RuntimeWarning`` naming the file; the cells are then
+        recomputed.  Finished cells holding NaN or +inf (a value is finite or -inf) are
+        reported and marked not done, so only they are recomputed.
+        """
         if self.path is None or not self.path.exists():
             return None
+        path, what = self.path, self.what
         try:
-            with np.load(self.path, allow_pickle=False) as data:
+            with np.load(path, allow_pickle=False) as data:
                 stored_key = str(data["key"][()])
                 values = np.array(data["rates"], dtype=float)
                 done = np.array(data["done"], dtype=bool)
+                stored_sum = str(data["checksum"][()]) if "checksum" in data.files else None
         except Exception as exc:  # a torn or foreign file: recompute, do not crash
-            warnings.warn(f"ignoring unreadable cache {self.path}: {exc}", RuntimeWarning, stacklevel=4)
+            warnings.warn(f"ignoring unreadable {what} {path}: {exc}; recomputing it", RuntimeWarning, stacklevel=4)
             return None
         if stored_key != self.key_json or values.shape != self.shape or done.shape != self.shape:
-            warnings.warn(f"ignoring cache {self.path}: it was written for other inputs", RuntimeWarning,
-                          stacklevel=4)
+            warnings.warn(f"ignoring {what} {path}: it was written for other inputs", RuntimeWarning, stacklevel=4)
             return None
+        if stored_sum != _checksum(values, done, stored_key):
+            why = "has no value checksum" if stored_sum is None else "fails its value checksum (edited or corrupted)"
+            warnings.warn(f"ignoring {what} {path}: it {why}; recomputing it", RuntimeWarning, stacklevel=4)
+            return None
+        bad = done & (np.isnan(values) | (values == np.inf))
+        if bad.any():
+            warnings.warn(f"{what} {path}: {int(bad.sum())} finished cells hold NaN or +inf; recomputing them",
+                          RuntimeWarning, stacklevel=4)
+            done = done & ~bad
         return values, done
 
     def record(self, cell, value) -> None:
@@ -135,7 +169,9 @@ class CellMap:
     def save(self) -> None:
         """Write the map if it changed since the last save (atomically; nothing without a path)."""
         if self.path is not None and self.dirty:
-            arrays = {"rates": self.values, "done": self.done, "key": np.array(self.key_json)}
+            key = np.array(self.key_json)
+            arrays = {"rates": self.values, "done": self.done, "key": key,
+                      "checksum": np.array(_checksum(self.values, self.done, key))}
             atomic_write(self.path, lambda f: _write_npz(f, arrays))
         self.dirty = False
 

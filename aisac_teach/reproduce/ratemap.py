@@ -284,7 +284,8 @@ def rate_maps(
             ) from None
     n = scenario.params.grid_n
     maps = [CellMap((n, n), _canonical_json(_key_document(scenario, psi, method, b)),
-                    None if cache_dir is None else rate_map_path(scenario, psi, method, cache_dir, b))
+                    None if cache_dir is None else rate_map_path(scenario, psi, method, cache_dir, b),
+                    what="rate-map cache")
             for b in backends]
     where = "dask" if client is not None else f"{jobs} jobs"
     fill_cells(maps, compute, jobs=jobs, client=client, progress=progress,

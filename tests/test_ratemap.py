@@ -256,7 +256,7 @@ def test_progress_bar_counts_cached_and_new_cells(tmp_path, monkeypatch):
     "kwargs, match",
     [
         ({"psi": 2}, "psi must be 0 or 1"),
-        ({"method": "slow"}, r"method must be one of \('paper', 'fast'\)"),
+        ({"method": "slow"}, r"method must be one of \('paper', 'fast'"),
         ({"jobs": 0}, "jobs must be None"),
         ({"flush_s": -1}, "flush_s must be"),
         ({"jobs": 2, "backend": lambda scenario, q, psi, method: 1.0}, "backend must be picklable"),

@@ -1,5 +1,8 @@
 # Jupyter Book 1.x configuration of the aisac-teach book.
 # Build (and fail on any warning):  jupyter-book build -W -n --keep-going .
+# (run from the repository root with the package importable, e.g. `pip install -e .`;
+# on a clean clone the first build runs scripts/vendor_js.sh itself, which fetches the
+# pinned JavaScript from the npm registry once). PDF of the built book: scripts/pdf.sh
 title: "aisac-teach: UAV-empowered adaptable ISAC"
 author: the aisac-teach contributors
 copyright: "2026"
@@ -63,12 +66,17 @@ sphinx:
   extra_extensions:
     - sphinx_exercise
     - sphinx_togglebutton
+    # API reference (book/api*.md): numpydoc docstrings through napoleon.
+    - sphinx.ext.autodoc
+    - sphinx.ext.autosummary
+    - sphinx.ext.napoleon
   local_extensions:
     aisac_book: book/_ext
   config:
     # Offline pages: MathJax, RequireJS and the ipywidgets HTML manager are served
     # from the built site (_static/aisac-vendor/), copied from _vendor/static,
-    # which scripts/vendor_js.sh fills (scripts/test and scripts/book run it). Not
+    # which scripts/vendor_js.sh fills (scripts/test and scripts/book run it, and
+    # book/_ext/aisac_book.py runs it when the folder is missing). Not
     # under a root _static/: jupyter-book adds every js/css there to every page.
     html_static_path:
       - _vendor/static
@@ -85,3 +93,27 @@ sphinx:
     nb_merge_streams: true
     numfig: true
     language: en
+    # API reference: signatures without type hints and docstring types as plain
+    # text (numpydoc types such as "(K, Q) complex ndarray" are prose, not targets
+    # for -n); cross-references written as roles in docstrings are still checked.
+    autodoc_typehints: none
+    autodoc_member_order: bysource
+    autosummary_generate: false
+    napoleon_google_docstring: false
+    napoleon_numpy_docstring: true
+    napoleon_use_param: false
+    napoleon_use_rtype: false
+    napoleon_use_ivar: true
+    # Docstring types are prose ("(K, Q) complex", "array_like"): -n checks only the
+    # classes and functions of aisac_teach itself (others have no target offline).
+    nitpick_ignore_regex:
+      - [py:class, '(?!aisac_teach\.).*']
+      - [py:func, '(os|concurrent|numpy|np|scipy|cvxpy|cp|matplotlib|plt|ipywidgets|dataclasses)\..*']
+      - [py:class, '(numpy|concurrent|ipywidgets|matplotlib)\..*']
+      # Internal modules (solver code, calibration) are not part of the reference:
+      # docstrings may name them, the reference documents the public paths only.
+      - [py:mod, 'aisac_teach\..*']
+      - [py:func, 'aisac_teach\.calibration\..*']
+      # Helpers of the rate-map module named in its docstrings (only its top-level
+      # names are documented).
+      - [py:func, '(default_cache_dir|beamforming_rate)']

@@ -15,6 +15,7 @@ parts:
   - caption: Trajectories
     chapters:
       - file: book/trajectories
+      - file: book/trajectory_search
   - caption: Reproduction
     chapters:
       - file: book/reproduce
@@ -24,4 +25,18 @@ parts:
       - file: book/faults
       - file: book/instructors
       - file: book/architecture
+      - file: book/api
+        sections:
+          - file: book/api/package
+          - file: book/api/params
+          - file: book/api/geometry
+          - file: book/api/channels
+          - file: book/api/metrics
+          - file: book/api/schedules
+          - file: book/api/errors
+          - file: book/api/beamforming
+          - file: book/api/trajectory
+          - file: book/api/plotting
+          - file: book/api/explore
+          - file: book/api/drawing
       - file: book/bibliography

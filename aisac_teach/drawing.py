@@ -48,21 +48,21 @@ class Style:
         return {"color": self.color, "marker": self.marker, "ls": self.ls, "label": self.label, **changes}
 
 
-#: Trajectory schemes (keys of :data:`aisac_teach.trajectory.SCHEMES`).
+#: Trajectory schemes (keys of ``aisac_teach.trajectory.SCHEMES``).
 SCHEME_STYLES = {
     "optt1": Style("OptT1 (Alg. 5)", "tab:red", "o", "-"),
     "optt2": Style("OptT2 (Alg. 6)", "tab:orange", "s", "--"),
     "fixst": Style("FixST", "tab:cyan", "^", "-."),
     "dp": Style("DP optimum", "k", "*", ":"),
 }
-#: Beamforming methods (keys of :data:`aisac_teach.beamforming.METHODS`).
+#: Beamforming methods (keys of ``aisac_teach.beamforming.METHODS``).
 METHOD_STYLES = {
     "paper": Style("paper (Alg. 4, SDPs)", "tab:blue", "o", "-"),
     "fast": Style("fast (duality, SOCP)", "tab:green", "s", "--"),
     "global": Style("global (branch and bound)", "tab:purple", "D", ":"),
 }
 #: Beamforming kinds of Fig. 8: the optimised beams and the baselines
-#: (keys of :data:`aisac_teach.beamforming.BASELINES`); the line style tells them apart.
+#: (keys of ``aisac_teach.beamforming.BASELINES``); the line style tells them apart.
 BASELINE_STYLES = {
     "optimised": Style("optimised", "k", "o", "-"),
     "equal_power": Style("equal power", "0.35", "v", "--"),

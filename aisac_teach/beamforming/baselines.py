@@ -56,8 +56,9 @@ def random_beams(scenario: Scenario, q, psi: int, *, reference: Beams | None = N
     return Beams.from_vectors(w, v, np.zeros((p.J, p.Q)), u)
 
 
-#: Baseline beamformers of Fig. 8: name -> ``baseline(scenario, q, psi, *, reference, seed) -> Beams``.
-#: :func:`baseline_beamforming` reads it; add yours with ``BASELINES["mine"] = mine``.
+#: Baseline beamformers of Fig. 8 by name, read by :func:`baseline_beamforming`.  Each one is
+#: ``baseline(scenario, q, psi, reference=..., seed=...) -> Beams`` (keyword-only options);
+#: add yours with ``BASELINES["mine"] = mine``.
 BASELINES: dict = {
     "equal_power": equal_power,
     "random": random_beams,
@@ -68,9 +69,9 @@ def baseline_beamforming(scenario: Scenario, q, psi: int, kind: str, *, referenc
                          seed: int = 0) -> BeamformingResult:
     """The benchmark beamformers of Fig. 8, evaluated by the model (never raises on infeasibility: check ``.feasible``).
 
-    ``kind`` names an entry of :data:`BASELINES`: ``"equal_power"`` (:func:`equal_power`:
-    the optimised directions, power split equally) or ``"random"`` (:func:`random_beams`),
-    or one you registered.  ``reference`` (optimised beams) and ``seed`` are passed on.
+    ``kind`` names an entry of ``aisac_teach.beamforming.BASELINES``: ``"equal_power"``
+    (``baselines.equal_power``: the optimised directions, power split equally) or
+    ``"random"`` (``baselines.random_beams``), or one you registered.  ``reference`` (optimised beams) and ``seed`` are passed on.
     """
     psi = _check_psi(psi)
     if not isinstance(kind, str) or kind not in BASELINES:

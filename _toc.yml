@@ -15,6 +15,7 @@ parts:
   - caption: Trajectories
     chapters:
       - file: book/trajectories
+      - file: book/trajectory_search
   - caption: Reproduction
     chapters:
       - file: book/reproduce
@@ -24,6 +25,7 @@ parts:
       - file: book/assumptions
       - file: book/faults
       - file: book/instructors
+      - file: book/architecture
       - file: book/api
         sections:
           - file: book/api/package
@@ -37,4 +39,5 @@ parts:
           - file: book/api/trajectory
           - file: book/api/plotting
           - file: book/api/explore
+          - file: book/api/drawing
       - file: book/bibliography

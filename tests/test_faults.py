@@ -23,7 +23,7 @@ import pytest
 
 import aisac_teach as at
 from aisac_teach.beamforming import baseline_beamforming
-from aisac_teach.reproduce import cli
+from aisac_teach.reproduce import cells, cli
 from aisac_teach.reproduce import experiments as E
 from aisac_teach.reproduce import ratemap as rm
 from aisac_teach.trajectory.rates import beamforming_rate
@@ -289,7 +289,7 @@ def _damage(case, path):
         np.savez(path, **arrays)
     elif case == "cache-nan-finished":
         rates[0, 0], rates[3, 3] = np.nan, np.inf  # written with a valid checksum: a buggy backend's values
-        _rewrite(path, rates=rates, checksum=np.array(rm._checksum(rates, done, key)))
+        _rewrite(path, rates=rates, checksum=np.array(cells._checksum(rates, done, key)))
     elif case == "cache-torn":
         path.write_bytes(path.read_bytes()[:50])
 

@@ -46,13 +46,10 @@ drop whose schedule admits no feasible trajectory for a scheme is counted in
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import hashlib
 import json
 import math
-import os
-import tempfile
 import warnings
 from pathlib import Path
 
@@ -63,6 +60,7 @@ from ..errors import InfeasibleError
 from ..schedules import sensing_schedule
 from ..trajectory import plan_trajectory, rates_from_maps
 from .cachekey import MODEL_MODULES, code_key, json_checksum
+from .cells import atomic_write, progress_bar
 from .executor import _BACKENDS, Executor, equal_power_rate, random_qos_rate, random_rate
 from .settings import Settings, _with_N, grid_params, scenario_for
 
@@ -90,14 +88,14 @@ __all__ = [
 ]
 
 FIGURES = ("fig4", "fig5", "fig6a", "fig6b", "fig7", "fig8")
-#: The schemes of every trajectory figure: the paper's three and the exact optimum.
-SCHEMES_SHOWN = ("optt1", "optt2", "fixst", "fixst_best", "dp")
+#: The default schemes of every trajectory figure (``Settings.schemes``): the paper's three and the exact optimum.
+SCHEMES_SHOWN = Settings.schemes
 #: Beamforming kinds of Fig. 8.
 KINDS = ("optimised", "equal_power", "random")
 _FORMAT = "aisac-teach-experiments/1"
 #: Modules besides the packages whose code the figure cache key covers.
 _FIGURE_MODULES = ("aisac_teach.reproduce.experiments", "aisac_teach.reproduce.executor",
-                   "aisac_teach.reproduce.settings", "aisac_teach.reproduce.ratemap")
+                   "aisac_teach.reproduce.cells", "aisac_teach.reproduce.settings", "aisac_teach.reproduce.ratemap")
 
 
 # ----------------------------------------------------------------------------
@@ -178,16 +176,6 @@ def _tag(settings: Settings) -> dict:
     return {"method": settings.method, "model": settings.to_dict()["model"]}
 
 
-def _bar(iterable, desc, enabled, total=None):
-    if enabled:
-        try:
-            from tqdm.auto import tqdm
-        except ImportError:
-            return iterable
-        return tqdm(iterable, desc=desc, total=total, leave=False)
-    return iterable
-
-
 # ----------------------------------------------------------------------------
 # The figures
 # ----------------------------------------------------------------------------
@@ -197,7 +185,8 @@ def fig4(settings: Settings, ex: Executor) -> dict:
     n = sc.params.grid_n
     cells = [sc.start_cell, (n // 2, n // 2)]
     slots = []
-    for cell in _bar(cells, "fig4: Alg. 4 at two slots", ex.progress):
+    bar = progress_bar(len(cells), 0, "fig4: Alg. 4 at two slots", ex.progress)
+    for cell in cells:
         doc = {"format": _FORMAT, "fig": "fig4", "params": dataclasses.asdict(sc.params),
                "ue": sc.ue_positions.tolist(), "cell": list(cell), "outer_iter": settings.fig4_outer_iter,
                "version": _version()}
@@ -209,6 +198,8 @@ def fig4(settings: Settings, ex: Executor) -> dict:
                       "feasible": bool(res.feasible)}
             _cache_put(ex.cache_dir, "fig4", doc, cached)
         slots.append(cached)
+        bar.update(1)
+    bar.close()
     return {"figure": "fig4", "psi": 1, **_tag(settings), "method": "paper", "slots": slots}
 
 
@@ -218,7 +209,7 @@ def fig5(settings: Settings, ex: Executor) -> dict:
     maps = _maps(ex, sc, settings.method)
     trajs = []
     for psi in (0, 1):
-        for scheme in SCHEMES_SHOWN:
+        for scheme in settings.schemes:
             tr = _plan(sc, psi, scheme, maps)
             trajs.append({
                 "psi": psi, "scheme": scheme,
@@ -233,6 +224,7 @@ def fig5(settings: Settings, ex: Executor) -> dict:
     return {"figure": "fig5", **_tag(settings), "T": settings.fig5_T, "grid_n": sc.params.grid_n,
             "area_m": sc.params.area_m,
             "ue_positions": sc.ue_positions.tolist(), "sensing_positions": sc.sensing_positions.tolist(),
+            "q_start_m": list(sc.params.q_start), "q_end_m": list(sc.params.q_end),
             "maps": {str(k): np.where(np.isfinite(v), v, np.nan).tolist() for k, v in maps.items()},
             "feasible_cells": {str(k): int(np.isfinite(v).sum()) for k, v in maps.items()},
             "trajectories": trajs, "per_drop": per_drop}
@@ -265,11 +257,11 @@ def fig6a(settings: Settings, ex: Executor) -> dict:
         for T in settings.periods:
             scT = _with_N(sc, T)
             for psi in (0, 1):
-                for scheme in SCHEMES_SHOWN:
+                for scheme in settings.schemes:
                     tr = _plan(scT, psi, scheme, maps)
                     per.setdefault((T, psi, scheme), []).append(None if tr is None else tr.average)
     points = [{"x": T, "scheme": s, "kind": "optimised", "schedule": f"psi={psi}", "values": per[(T, psi, s)]}
-              for T in settings.periods for psi in (0, 1) for s in SCHEMES_SHOWN]
+              for T in settings.periods for psi in (0, 1) for s in settings.schemes]
     return {"figure": "fig6a", **_tag(settings), "x_name": "T_s", "x": list(settings.periods),
             "rows": _curve_rows(points)}
 
@@ -282,11 +274,11 @@ def fig6b(settings: Settings, ex: Executor) -> dict:
             sc = scenario_for(settings, seed, grid_n=g, T=settings.grid_T)
             maps = _maps(ex, sc, settings.method)
             for psi in (0, 1):
-                for scheme in SCHEMES_SHOWN:
+                for scheme in settings.schemes:
                     tr = _plan(sc, psi, scheme, maps)
                     per.setdefault((g, psi, scheme), []).append(None if tr is None else tr.average)
     points = [{"x": g, "scheme": s, "kind": "optimised", "schedule": f"psi={psi}", "values": per[(g, psi, s)]}
-              for g in settings.grid_numbers for psi in (0, 1) for s in SCHEMES_SHOWN]
+              for g in settings.grid_numbers for psi in (0, 1) for s in settings.schemes]
     return {"figure": "fig6b", **_tag(settings), "x_name": "grid_n", "x": list(settings.grid_numbers),
             "T_s": settings.grid_T,
             "rows": _curve_rows(points)}
@@ -300,11 +292,11 @@ def fig7(settings: Settings, ex: Executor) -> dict:
         maps = _maps(ex, sc, settings.method)
         for policy in (1, 2, 3, 4):
             schedule = sensing_schedule(policy, sc.params.N)
-            for scheme in SCHEMES_SHOWN:
+            for scheme in settings.schemes:
                 tr = _plan(sc, schedule, scheme, maps)
                 per.setdefault((policy, scheme), []).append(None if tr is None else tr.average)
     points = [{"x": pol, "scheme": s, "kind": "optimised", "schedule": f"policy {pol}", "values": per[(pol, s)]}
-              for pol in (1, 2, 3, 4) for s in SCHEMES_SHOWN]
+              for pol in (1, 2, 3, 4) for s in settings.schemes]
     return {"figure": "fig7", **_tag(settings), "x_name": "policy", "x": [1, 2, 3, 4], "T_s": settings.T,
             "rows": _curve_rows(points)}
 
@@ -319,14 +311,14 @@ def fig8(settings: Settings, ex: Executor) -> dict:
                 maps = _maps(ex, sc, settings.method, kind)
                 qos = _qos_maps(ex, sc, settings.method) if kind == "random" else None
                 for psi in (0, 1):
-                    for scheme in SCHEMES_SHOWN:
+                    for scheme in settings.schemes:
                         tr = _plan(sc, psi, scheme, maps)
                         per.setdefault((Q, kind, psi, scheme), []).append(None if tr is None else tr.average)
                         if qos is not None:
                             miss.setdefault((Q, kind, psi, scheme), []).append(_miss_share(tr, psi, qos))
     points = [{"x": Q, "scheme": s, "kind": k, "schedule": f"psi={psi}", "values": per[(Q, k, psi, s)],
                **({"qos_miss": miss[(Q, k, psi, s)]} if (Q, k, psi, s) in miss else {})}
-              for Q in settings.antennas for k in KINDS for psi in (0, 1) for s in SCHEMES_SHOWN]
+              for Q in settings.antennas for k in KINDS for psi in (0, 1) for s in settings.schemes]
     return {"figure": "fig8", **_tag(settings), "x_name": "Q", "x": list(settings.antennas), "T_s": settings.T,
             "rows": _curve_rows(points)}
 
@@ -405,18 +397,9 @@ def _cache_get(cache_dir, sub, doc):
 def _cache_put(cache_dir, sub, doc, data):
     if cache_dir is None:
         return
-    path = _cache_path(cache_dir, sub, doc)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            clean = _jsonable(data)
-            json.dump({"checksum": json_checksum(clean), "data": clean}, f)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
+    clean = _jsonable(data)
+    payload = {"checksum": json_checksum(clean), "data": clean}
+    atomic_write(_cache_path(cache_dir, sub, doc), lambda f: json.dump(payload, f), mode="w")
 
 
 def _jsonable(x):

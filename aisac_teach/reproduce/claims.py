@@ -176,8 +176,9 @@ def claim_gap_grows_with_T(figs):
                 ok = _chain(gaps, True, False)
                 checks.append((f"optt1 - {other} {sc}", ok, {"x": xs, "gap": [_r(g) for g in gaps]}))
     return _result("C5", "fig6a", checks,
-                   "OptT1's rollout can be trapped on a local maximum with a long period while FixST, which tries "
-                   "every hovering cell, is not: then the gap to FixST is negative and widens the other way")
+                   "OptT1's rollout can be trapped on a local maximum with a long period while FixST, which flies "
+                   "straight to the best slot cell and hovers there, is not: then the gap to FixST is negative and "
+                   "widens the other way")
 
 
 def claim_policy_order(figs):

@@ -117,3 +117,14 @@ sphinx:
       # Helpers of the rate-map module named in its docstrings (only its top-level
       # names are documented).
       - [py:func, '(default_cache_dir|beamforming_rate)']
+      # Module references inside docstrings (``:mod:`.steps```) and names of the internal
+      # modules (reproduce, trajectory.schemes, beamforming.socp): the reference documents the
+      # public paths; the registries METHODS / BASELINES / SCHEMES are dicts described in
+      # book/api.md and CONTRIBUTING.md.
+      - [py:mod, '.*']
+      - [py:func, 'aisac_teach\.(reproduce|trajectory\.schemes)\..*']
+      - [py:func, '(rate_map|_sensing_point)']
+      - [py:class, 'aisac_teach\.beamforming\.socp\..*']
+      - [py:data, '(aisac_teach\.trajectory\.)?SCHEMES']
+      - [py:obj, 'aisac_teach\.(beamforming\.BASELINES|trajectory\.SCHEMES)']
+      - [py:attr, 'moves']

@@ -17,8 +17,10 @@ paths = sys.argv[1:] or sorted(glob.glob(os.path.join(os.path.dirname(__file__),
 for path in paths:
     nb = nbformat.read(path, as_version=4)
     t0 = time.time()
-    # Widget state is not stored: the book build executes the chapters and embeds it (1-2 MB a chapter).
-    NotebookClient(nb, timeout=600, kernel_name="python3", store_widget_state=False,
+    NotebookClient(nb, timeout=600, kernel_name="python3",
                    resources={"metadata": {"path": os.path.dirname(os.path.abspath(path))}}).execute()
+    # Widget state is not stored: the book build executes the chapters and embeds it (1-2 MB a
+    # chapter).  Dropped after the run: nbclient's Output-widget capture needs it while executing.
+    nb.metadata.pop("widgets", None)
     nbformat.write(nb, path)
     print(f"{path}: executed in {time.time() - t0:.1f} s")

@@ -189,8 +189,8 @@ def plan_trajectory(scenario: Scenario, psi, scheme: str, rates=None) -> Traject
     still be reached through feasible cells (:func:`reachable_cells`), so it
     never walks into a dead end while a feasible trajectory exists.
 
-    Schemes (:data:`SCHEMES`, functions of :mod:`aisac_teach.trajectory.schemes`)
-    -------
+    The schemes (``SCHEMES``, functions of ``aisac_teach.trajectory.schemes``):
+
     ``"optt2"`` (Alg. 6, greedy)
         At each slot, move to the reachable cell with the highest slot
         throughput.  Slot rates are cached by (cell, psi) (Alg. 6's closelist).

@@ -121,6 +121,15 @@ def compare(new, base):
             "lost_feasibility": sum(1 for a, b, fa in pairs if not fa)}
 
 
+def write_report(out, lines, record) -> None:
+    """The markdown report ``out`` and its per-slot data ``out`` with suffix ``.json`` (both benchmarks)."""
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text("\n".join(lines) + "\n")
+    out.with_suffix(".json").write_text(json.dumps(record, indent=1))
+    print(f"wrote {out}")
+
+
 def _checkout(rev: str) -> str:
     """A detached ``git worktree`` of ``rev`` in a temporary folder (removed at exit)."""
     import atexit
@@ -198,11 +207,7 @@ def main(argv=None) -> int:
               f"Load average (1 min) at start / end: {load0:.1f} / {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs; "
               "wall times above CPU times mean the machine was shared. The first call of each method is untimed.",
               "Per-slot data: `beamforming.json` next to this file."]
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text("\n".join(lines) + "\n")
-    out.with_suffix(".json").write_text(json.dumps(record, indent=1))
-    print(f"wrote {out}")
+    write_report(args.out, lines, record)
     return 0
 
 

@@ -111,6 +111,7 @@ def main(argv=None) -> int:
     ap.add_argument("--warm-rows", type=int, default=20, help="grid rows of the warm-start sweep")
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "ratemap.md"))
     args = ap.parse_args(argv)
+    from bench_beamforming import write_report  # one report writer for both benchmarks
     if args.main is None:
         from bench_beamforming import _checkout  # the same git-worktree baseline as the beamforming bench
 
@@ -160,11 +161,7 @@ def main(argv=None) -> int:
                   f"{len(rows) - len(higher)} of {len(rows)} cells.", ""]
         print(lines[-2], flush=True)
     lines.append(f"Load average (1 min) at start / end: {load0:.1f} / {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs.")
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text("\n".join(lines) + "\n")
-    out.with_suffix(".json").write_text(json.dumps(record, indent=1))
-    print(f"wrote {out}")
+    write_report(args.out, lines, record)
     return 0
 
 

@@ -208,7 +208,7 @@ def evaluate_channels(params, ch: Channels, beams: Beams, psi: int) -> Metrics:
         raise ValueError(
             f"beams have K={beams.K}, J={beams.J}, Q={beams.Q}; the scenario needs K={p.K}, J={p.J}, Q={p.Q}"
         )
-    h, G = ch.h, ch.G
+    h = ch.h
     LW, LV, LR, LU = (beams.factor(n) for n in "WVRU")
     noise = p.noise_w
     pk = p.ue_power_w

@@ -7,7 +7,7 @@ Layout of this package (the algorithm layer; it imports only the model modules):
   W steps, the ascent);
 * :mod:`.feasibility`: phase 1 (a feasible start, sensing-aware) and the infeasibility
   certificates (DL power, UL combiners, the sensing bounds);
-* :mod:`.fp`, :mod:`.sdr`, :mod:`.receivers`, :mod:`.dual`, :mod:`.socp`: the transforms,
+* :mod:`.fp`, :mod:`.sdr`, :mod:`.receivers`, :mod:`.dual`, :mod:`.socp`, :mod:`.socp_direct`: the transforms,
   the SDR tools, the closed-form receivers, the uplink-downlink duality, the SOCP W step;
 * :mod:`.paper` (Alg. 4 with SDPs) and :mod:`.fast` (the same problem, fastest exact means):
   the methods, each ``method(prob, *, rng, **options) -> MethodOutput``;

@@ -17,7 +17,7 @@ import numpy as np
 
 from .problem import SlotProblem, VectorBeams
 from .receivers import mvdr, ul_interference_covariances
-from .steps import Log, _echo_F, initial_beams, socp_wstep, update_receivers
+from .steps import Log, _echo_weights, initial_beams, socp_wstep, update_receivers
 
 __all__ = ["joint_sensing_certificate", "phase_one", "restore_feasibility", "sensing_bound_certificate"]
 
@@ -133,7 +133,7 @@ def restore_feasibility(prob: SlotProblem, x: VectorBeams, log: Log | None = Non
         if prob.state(x).feasible:
             return x, True
         echo = prob.echo_qos
-        if echo and _echo_F(prob, x) is None:
+        if echo and _echo_weights(prob, x) is None:
             x = _clean_combiners(prob, x)  # every UE's echo budget > 0 iff its echo-free QoS holds
         sensing = bool(np.any(prob.state(x).slack[-prob.J:] < 0))
         if not sensing and not (echo and np.any(prob.state(x).sinr_ul_echo < prob.gamma_ul)):

@@ -146,7 +146,7 @@ def dl_min_power(prob: SlotProblem, gamma, max_iter: int = 400, stop_at_budget: 
         Tl, X = _interference_function(hd, stack, np.concatenate([g, g]))
         n = active.size
         T_lo, X_lo = Tl[:n], X[:n]
-        T_up, X_up = Tl[n:], X[n:]
+        X_up = X[n:]
         # lower certificate: lam_lo <= T(lam_lo) holds by monotonicity; its sum bounds P_min
         lam_lower[active] = lam_lo[active]
         lower[active] = np.maximum(lower[active], lam_lo[active].sum(axis=1))

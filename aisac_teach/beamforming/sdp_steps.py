@@ -406,7 +406,6 @@ def u_step(prob: SlotProblem, x: VectorBeams, log: Log):
     J, Q = prob.J, prob.Q
     P = _compiled(("U", J, Q), lambda: _UStep(J, Q))
     Bb = _outer(prob.b)
-    bSb_own = []
     bw = np.sum(np.abs(prob.b.conj() @ x.w.T) ** 2, axis=1)
     br = np.abs(np.einsum("ia,ia->i", prob.b.conj(), x.r)) ** 2
     load = prob.alpha_s**2 * (bw + br)  # |alpha_i|^2 b_i^H (R_i + sum W) b_i

@@ -165,20 +165,25 @@ def closed_form_wstep(beta, Phi, power=1.0):
     return w
 
 
-def _echo_F(prob: SlotProblem, x: VectorBeams):
-    """F_k = diag(sqrt(m_kj)) b^H / sqrt(budget_k) for the echo QoS cones, or None if a budget is <= 0."""
+def _echo_weights(prob: SlotProblem, x: VectorBeams):
+    """``m_kj / budget_k`` (K, J) of the echo QoS (12c) with x's combiners, or None if a budget is <= 0.
+
+    With V fixed, UE k meets (12c) iff ``sum_j m_kj b_j^H S b_j <= budget_k``.
+    """
     vu = np.abs(np.einsum("ka,ia->ki", x.v.conj(), prob.hu)) ** 2
     s = np.diag(vu)
     clean = vu.sum(axis=1) - s + np.sum(np.abs(x.v) ** 2, axis=1)
     budget = s / prob.gamma_ul - clean
     if np.any(budget <= 0):
         return None
-    m = prob.echo_weights(x.v)
-    return [np.sqrt(m[k] / budget[k])[:, None] * prob.b.conj() for k in range(prob.K)]
+    return prob.echo_weights(x.v) / budget[:, None]
 
 
 def _sensing_data(prob: SlotProblem, x: VectorBeams, point: VectorBeams | None = None):
     """Linearised sensing constraints (12a) with x's combiners U, each row scaled by its numerator.
+
+    Returns ``C, Cr, N, const, N2``: ``N[j]`` the rows ``sqrt(n_ji) b_i^H`` of the clutter term
+    (for cvxpy) and ``N2[j]`` the weights ``n_ji`` themselves (for the direct form).
 
     With U fixed, SINR_j >= gamma is ``G_p a_jj s_j >= gamma (sum_{i != j} a_ji s_i + ||u_j||^2)``
     with ``s_i = sum_k |b_i^H w_k|^2 + |b_i^H r_i|^2`` convex quadratics: the right side is
@@ -186,10 +191,10 @@ def _sensing_data(prob: SlotProblem, x: VectorBeams, point: VectorBeams | None =
     bound, so the constraint becomes convex and any point meeting it meets (12a).
     """
     point = x if point is None else point
-    J, K = prob.J, prob.K
+    J = prob.J
     ub = np.abs(x.u.conj() @ prob.b.T) ** 2  # |u_j^H b_i|^2
     un = np.sum(np.abs(x.u) ** 2, axis=1)
-    C, Cr, N, const = [], [], [], np.zeros(J)
+    C, Cr, N, N2, const = [], [], [], [], np.zeros(J)
     for j in range(J):
         g = np.sqrt(prob.gp * ub[j, j]) * prob.alpha_s[j] * prob.b[j]
         gw = g.conj() @ point.w.T  # g^H w_k at the linearisation point
@@ -201,8 +206,9 @@ def _sensing_data(prob: SlotProblem, x: VectorBeams, point: VectorBeams | None =
         n = prob.gamma_sens * ub[j] * prob.alpha_s**2
         n[j] = 0.0
         N.append(np.sqrt(sc * n)[:, None] * prob.b.conj())
+        N2.append(sc * n)
         const[j] = sc * (-num0 - prob.gamma_sens * un[j])
-    return C, Cr, N, const
+    return C, Cr, N, const, N2
 
 
 def socp_wstep(prob: SlotProblem, x: VectorBeams, log: Log | None = None, mode="surrogate", sensing=False,
@@ -216,21 +222,34 @@ def socp_wstep(prob: SlotProblem, x: VectorBeams, log: Log | None = None, mode="
     """
     log = Log() if log is None else log
     echo = prob.echo_qos if echo is None else echo
-    F = _echo_F(prob, x) if echo else None
-    if echo and F is None:
+    Fw = _echo_weights(prob, x) if echo else None
+    if echo and Fw is None:
         log.notes.append("echo QoS budget <= 0: no transmit beam can meet (P1c) with these combiners")
         return None
-    kw = {}
+    sens = _sensing_data(prob, x, point) if sensing else None
     if mode == "surrogate":
-        beta, Phi = fp_auxiliaries(prob, x)
-        ev, U = np.linalg.eigh(Phi)
-        kw = dict(beta=beta, L=U * np.sqrt(ev.clip(min=0))[None, :])
-    if sensing:
-        kw["sensing_data"] = _sensing_data(prob, x, point)
-    from .socp import get_wstep  # at first use: cvxpy takes seconds to import, most steps need none
+        # the step of every ascent: the compact real form, straight to Clarabel (socp_direct)
+        from .socp_direct import solve_surrogate_step
 
-    solver = get_wstep(prob.K, prob.Q, prob.J, prob.psi, mode, echo, sensing)
-    w, r, status, value, t = solver.solve(prob, F=F, **kw)
+        beta, Phi = fp_auxiliaries(prob, x)
+        w, r, status, value, t = solve_surrogate_step(prob, beta, Phi, Fw, sens)
+        if w is None and "Infeasible" not in status:
+            # a numerical stall of the compact form: the same step through cvxpy's (larger) form
+            log.statuses.append(f"{mode}:{status}")
+            from .socp import get_wstep
+
+            ev, Ub = np.linalg.eigh(Phi)
+            F = None if Fw is None else [np.sqrt(Fw[k])[:, None] * prob.b.conj() for k in range(prob.K)]
+            solver = get_wstep(prob.K, prob.Q, prob.J, prob.psi, mode, echo, sensing)
+            w, r, status, value, t2 = solver.solve(prob, beta=beta, L=Ub * np.sqrt(ev.clip(min=0))[None, :], F=F,
+                                                   sensing_data=None if sens is None else sens[:4])
+            t += t2
+    else:
+        from .socp import get_wstep  # at first use: cvxpy takes seconds to import; only phase 1 needs it
+
+        F = None if Fw is None else [np.sqrt(Fw[k])[:, None] * prob.b.conj() for k in range(prob.K)]
+        solver = get_wstep(prob.K, prob.Q, prob.J, prob.psi, mode, echo, sensing)
+        w, r, status, value, t = solver.solve(prob, F=F, sensing_data=None if sens is None else sens[:4])
     log.socp_solves += 1
     log.solver_time_s += t
     log.statuses.append(f"{mode}:{status}")

@@ -1,0 +1,69 @@
+"""The compact Clarabel form of the surrogate W step equals cvxpy's form of the same SOCP."""
+
+import numpy as np
+import pytest
+
+import aisac_teach as at
+from aisac_teach.beamforming import steps
+from aisac_teach.beamforming.problem import SlotProblem
+from aisac_teach.beamforming.socp import get_wstep
+from aisac_teach.beamforming.socp_direct import solve_surrogate_step
+from aisac_teach.channels import channels
+
+
+def _point(model, ul_qos, altitude_m, cell, seed):
+    params = at.SystemParams.paper(altitude_m=altitude_m, ul_qos=ul_qos, sensing_model=model)
+    sc = at.Scenario.paper(seed=seed, params=params)
+    prob = SlotProblem(sc.params, channels(sc, sc.position_of(*cell)), 1)
+    rng = np.random.default_rng(seed)
+    x = steps.update_receivers(prob, steps.initial_beams(prob, "rzf"))
+    x.w *= 0.3  # strictly inside the budget; a little dedicated sensing power so R enters every term
+    x.r = 0.05 * (rng.normal(size=x.r.shape) + 1j * rng.normal(size=x.r.shape))
+    return prob, x
+
+
+def _both(prob, x, echo, sensing):
+    beta, Phi = steps.fp_auxiliaries(prob, x)
+    Fw = steps._echo_weights(prob, x) if echo else None
+    sens = steps._sensing_data(prob, x) if sensing else None
+    ev, U = np.linalg.eigh(Phi)
+    F = None if Fw is None else [np.sqrt(Fw[k])[:, None] * prob.b.conj() for k in range(prob.K)]
+    ref = get_wstep(prob.K, prob.Q, prob.J, 1, "surrogate", echo, sensing).solve(
+        prob, beta=beta, L=U * np.sqrt(ev.clip(min=0))[None, :], F=F,
+        sensing_data=None if sens is None else sens[:4])
+    return ref, solve_surrogate_step(prob, beta, Phi, Fw, sens)
+
+
+@pytest.mark.parametrize("model", ["paper", "radar"])
+@pytest.mark.parametrize("echo,sensing", [(False, False), (True, False), (False, True), (True, True)])
+@pytest.mark.parametrize("altitude_m,cell,seed", [(100.0, (10, 10), 0), (250.0, (3, 16), 5)])
+def test_same_optimum_as_cvxpy(model, echo, sensing, altitude_m, cell, seed):
+    prob, x = _point(model, "echo" if echo else "clean", altitude_m, cell, seed)
+    if echo and steps._echo_weights(prob, x) is None:
+        pytest.skip("no echo budget at this point")
+    ref, new = _both(prob, x, echo, sensing)
+    ref_ok = ref[0] is not None
+    new_ok = new[0] is not None
+    assert ref_ok == new_ok, (ref[2], new[2])
+    if not ref_ok:
+        return
+    assert new[3] == pytest.approx(ref[3], rel=1e-5, abs=1e-7)
+    # the step meets what it promises: DL QoS and power exactly, the echo and linearised sensing rows
+    y = x.copy()
+    y.w, y.r = new[0], new[1]
+    st = prob.state(y)
+    assert st.power <= 1 + 1e-6
+    assert np.all(st.sinr_dl >= prob.gamma_dl * (1 - 1e-5))
+    if echo:
+        assert np.all(st.sinr_ul_echo >= prob.gamma_ul * (1 - 1e-5))
+
+
+def test_objective_value_is_the_surrogate_at_the_solution():
+    prob, x = _point("paper", "clean", 100.0, (10, 10), 0)
+    beta, Phi = steps.fp_auxiliaries(prob, x)
+    w, r, status, value, _ = solve_surrogate_step(prob, beta, Phi)
+    assert status == "optimal"
+    surrogate = float(np.sum(2 * np.real(np.einsum("ka,ka->k", beta.conj(), w)))
+                      - np.real(np.einsum("ka,ab,kb->", w.conj(), Phi, w))
+                      - np.real(np.einsum("ja,ab,jb->", r.conj(), Phi, r)))
+    assert value == pytest.approx(surrogate, rel=1e-6)

@@ -194,9 +194,10 @@ def claim_policy_order(figs):
     return _result("C6", "fig7", checks,
                    "a heuristic's path changes with the schedule (the psi = 1 map has other local maxima), so a "
                    "greedy walk (OptT2) can happen to do better under a sensing policy than without; policy 2 "
-                   "(slots 1, 2, 4, 8, 16, ...) senses fewer slots than policy 3 for N >= 9 (N = 20: 5 against 10), "
-                   "but as many for N = 3, 5, 6, 8 (N = 5: 3 each) and more for N = 2, 4, so on short periods the "
-                   "order of policies 2 and 3 is a tie or reversed; the dp series shows the model's ordering")
+                   "(slots 1, 2, 4, 8, 16, ...) senses fewer slots than policy 3 for N = 7 and N >= 9 (N = 20: 5 "
+                   "against 10), but as many for N = 1, 3, 5, 6, 8 (N = 5: 3 each) and more for N = 2, 4, so on "
+                   "short periods the order of policies 2 and 3 is a tie or reversed; the dp series shows the "
+                   "model's ordering")
 
 
 def claim_beamforming_order(figs):

@@ -132,8 +132,7 @@ def claim_psi_order(figs):
     return _result("C2", "fig6a, fig6b, fig8", checks,
                    "where a heuristic fails, it is trapped on a local maximum of the psi = 0 map (Alg. 5/6 commit "
                    "greedily) while on the psi = 1 map it is not: the dp series, which compares the best paths, is "
-                   "the model's answer; random beams are scored without QoS (their misses are counted in qos_miss), "
-                   "so the echo can move them either way")
+                   "the model's answer; random beams are scored without QoS, so the echo can move them either way")
 
 
 def _monotone(figname, figs, cid, increasing, reason):
@@ -192,12 +191,9 @@ def claim_policy_order(figs):
             ok = _chain(vals, False, True)
             checks.append((s, ok, {"policy 1..4": [_r(v) for v in vals]}))
     return _result("C6", "fig7", checks,
-                   "a heuristic's path changes with the schedule (the psi = 1 map has other local maxima), so a "
-                   "greedy walk (OptT2) can happen to do better under a sensing policy than without; policy 2 "
-                   "(slots 1, 2, 4, 8, 16, ...) senses fewer slots than policy 3 for N = 7 and N >= 9 (N = 20: 5 "
-                   "against 10), but as many for N = 1, 3, 5, 6, 8 (N = 5: 3 each) and more for N = 2, 4, so on "
-                   "short periods the order of policies 2 and 3 is a tie or reversed; the dp series shows the "
-                   "model's ordering")
+                   "a greedy walk (OptT2) changes its path with the schedule and can gain from sensing (dp gives the "
+                   "model's order); policy 2 senses fewer slots than policy 3 for N = 7, N >= 9 (N = 20: 5 vs 10), "
+                   "as many for N = 1, 3, 5, 6, 8, more for N = 2, 4: on short periods the two can tie or flip")
 
 
 def claim_beamforming_order(figs):
@@ -249,8 +245,7 @@ def claim_convergence(figs):
                            {"history": [_r(v) for v in h], "first_gain": _r(first), "last_gain": _r(last)}))
     return _result("C9", "fig4", checks,
                    "with few outer iterations the history cannot show settling (needs >= 3 iterations), or the "
-                   "quadratic-transform W step is still climbing (it converges slowly: see the chapter "
-                   "'Fractional programming')")
+                   "quadratic-transform W step is still climbing (it converges slowly: book, fractional programming)")
 
 
 def claim_region(figs):
@@ -268,12 +263,10 @@ def claim_region(figs):
                                    "distinct_cells_psi1": b["distinct_cells"]}))
     extra = {"feasible_cells": d.get("feasible_cells")} if d else None
     return _result("C10", "fig5", checks, extra=extra, reason_fail=
-                   "psi = 1 restricts where the UAV may fly only where the sensing QoS (P1a) makes cells infeasible "
-                   "(compare feasible_cells for psi = 0 and 1): under the printed alpha_j (sensing_model='paper') "
-                   "the reflected DL beams meet (P1a) at every cell with a wide margin, so (P1a) never binds, no "
-                   "cell is lost, and sensing costs only the echo-overlapped UL sub-slot (echo_fraction); both "
-                   "trajectories then chase the same users and their distinct cells differ only by how each "
-                   "greedy walk meets the local maxima of its map")
+                   "psi = 1 limits the flying region only where (P1a) makes cells infeasible (see feasible_cells): "
+                   "under the printed alpha_j (sensing_model='paper') (P1a) never binds, no cell is lost and "
+                   "sensing costs only the echo-overlapped UL sub-slot (echo_fraction), so both trajectories "
+                   "chase the same users")
 
 
 def claim_dp_bound(figs):

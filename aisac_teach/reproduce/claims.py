@@ -191,7 +191,7 @@ def claim_policy_order(figs):
             ok = _chain(vals, False, True)
             checks.append((s, ok, {"policy 1..4": [_r(v) for v in vals]}))
     return _result("C6", "fig7", checks,
-                   "a greedy walk (OptT2) changes its path with the schedule and can score higher with sensing (dp: the "
+                   "a greedy walk (OptT2) changes path with the schedule and may score higher with sensing (dp: the "
                    "model's order); policy 2 senses fewer slots than policy 3 for N = 7, N >= 9 (N = 20: 5 vs 10), "
                    "as many for N = 1, 3, 5, 6, 8, more for N = 2, 4: on short periods the two can tie or flip")
 

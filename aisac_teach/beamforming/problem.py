@@ -83,14 +83,14 @@ class SlotProblem:
     # ----- quantities in scaled units ------------------------------------
     def transmit_cov(self, w, r) -> np.ndarray:
         """``S = sum_k w_k w_k^H + psi sum_j r_j r_j^H`` (units of P_max)."""
-        S = np.einsum("ka,kb->ab", w, w.conj())
+        S = w.T @ w.conj()
         if self.psi:
-            S = S + np.einsum("ja,jb->ab", r, r.conj())
+            S = S + r.T @ r.conj()
         return S
 
     def echo_weights(self, v) -> np.ndarray:
         """``m[k, j] = |alpha_s_j|^2 |v_k^H b_j|^2``: echo of location j in UE k's combiner."""
-        return self.alpha_s[None, :] ** 2 * np.abs(np.einsum("ka,ja->kj", v.conj(), self.b)) ** 2
+        return self.alpha_s[None, :] ** 2 * np.abs(v.conj() @ self.b.T) ** 2
 
     def state(self, x: VectorBeams) -> SlotState:
         """All SINRs, the objective (natural log) and the constraint slacks of (P1a)-(P1d)."""
@@ -100,20 +100,23 @@ class SlotProblem:
         gr = np.abs(self.hd.conj() @ r.T) ** 2 if psi else np.zeros((self.K, 0))
         sig = np.diag(g)
         sinr_dl = sig / (g.sum(axis=1) - sig + gr.sum(axis=1) + 1.0)
-        vu = np.abs(np.einsum("ka,ia->ki", v.conj(), self.hu)) ** 2  # |v_k^H hu_i|^2
+        vu = np.abs(v.conj() @ self.hu.T) ** 2  # |v_k^H hu_i|^2
         vn = np.sum(np.abs(v) ** 2, axis=1)
         s = np.diag(vu)
         clean = vu.sum(axis=1) - s + vn
         sinr_ulc = s / clean
-        bSb = np.einsum("ja,ab,jb->j", self.b.conj(), self.transmit_cov(w, r), self.b).real
+        # b_i^H S b_i = sum_k |b_i^H w_k|^2 + psi sum_l |b_i^H r_l|^2, without forming S
+        bw = np.sum(np.abs(self.b.conj() @ w.T) ** 2, axis=1)  # sum_k |b_i^H w_k|^2
         if psi:
+            brl = np.abs(self.b.conj() @ r.T) ** 2  # |b_i^H r_l|^2
+            bSb = bw + brl.sum(axis=1)
             echo = self.echo_weights(v) @ bSb
             sinr_ule = s / (clean + echo)
+            br = np.diag(brl).copy()
         else:
             sinr_ule = sinr_ulc.copy()
+            br = np.zeros(self.J)
         # sensing: Phi_{j,i} = |alpha_s_i|^2 |u_j^H b_i|^2 b_i^H (psi r_i r_i^H + sum_k w_k w_k^H) b_i
-        bw = np.sum(np.abs(self.b.conj() @ w.T) ** 2, axis=1)  # sum_k |b_i^H w_k|^2
-        br = np.abs(np.einsum("ia,ia->i", self.b.conj(), r)) ** 2 if psi else np.zeros(self.J)
         ub = np.abs(u.conj() @ self.b.T) ** 2  # |u_j^H b_i|^2
         phi = ub * (self.alpha_s**2 * (bw + br))[None, :]
         un = np.sum(np.abs(u) ** 2, axis=1)

@@ -82,10 +82,6 @@ def sensing_combiners(params, ch: Channels, W_sum, R, psi: int = 1) -> np.ndarra
     return mvdr(sensing_interference_covariances(params, ch, W_sum, R, psi), ch.b)
 
 
-def _quad(B, v):
-    return np.einsum("...a,...ab,...b->...", v.conj(), B, v).real
-
-
 def ul_combiners(params, ch: Channels, S, psi: int, qos: str | None = None) -> np.ndarray:
     """UL combiners v_k (unit norm, shape (K, Q)) that maximise each UE's UL rate.
 
@@ -113,19 +109,22 @@ def ul_combiners(params, ch: Channels, S, psi: int, qos: str | None = None) -> n
     qos = params.ul_qos if qos is None else qos
     w_dl, w1, w2 = params.rate_weights(psi)
     pk, th = params.ue_power_w, params.sinr_ul_min
+    X, mu, c2 = _pareto_basis(B_clean, B_echo, h)
     lam = _LAM_GRID
-    best = None
+    best_lam = None
     for _ in range(2):  # coarse grid, then a finer grid around the best lam per UE
-        if best is not None:
+        if best_lam is not None:
             step = lam[1] - lam[0] if lam.ndim == 1 else lam[0, 1] - lam[0, 0]
-            centre = best_lam
-            lam = np.clip(centre[:, None] + np.linspace(-step, step, 17)[None, :], 0.0, 1.0)
+            lam = np.clip(best_lam[:, None] + np.linspace(-step, step, 17)[None, :], 0.0, 1.0)
         L = lam if lam.ndim == 2 else np.broadcast_to(lam, (params.K, lam.size))
-        B = L[:, :, None, None] * B_echo[:, None] + (1 - L)[:, :, None, None] * B_clean[:, None]
-        v = np.linalg.solve(B, np.broadcast_to(h[:, None, :, None], B.shape[:-1] + (1,)))[..., 0]
-        g = np.abs(np.einsum("kla,ka->kl", v.conj(), h)) ** 2
-        s_echo = pk * g / _quad(B_echo[:, None], v)
-        s_clean = pk * g / _quad(B_clean[:, None], v)
+        # in the basis X: v(lam) = X diag(d) X^H h with d_i = 1 / (1 + lam (mu_i - 1)), so every
+        # quadratic form is a weighted sum over i of |X^H h|_i^2 (no Q x Q solve per lam)
+        d = 1.0 / (1.0 + L[:, :, None] * (mu[:, None, :] - 1.0))  # (K, n_lam, Q)
+        g = np.sum(d * c2[:, None, :], axis=-1) ** 2  # |v^H h|^2
+        q_clean = np.sum(d**2 * c2[:, None, :], axis=-1)
+        q_echo = np.sum(mu[:, None, :] * d**2 * c2[:, None, :], axis=-1)
+        s_echo = pk * g / q_echo
+        s_clean = pk * g / q_clean
         rate = w1 * np.log2(1 + s_echo) + w2 * np.log2(1 + s_clean)
         constrained = s_echo if qos == "echo" else s_clean
         ok = constrained >= th
@@ -134,5 +133,23 @@ def ul_combiners(params, ch: Channels, S, psi: int, qos: str | None = None) -> n
         idx = np.where(ok.any(axis=1), score.argmax(axis=1), constrained.argmax(axis=1))
         rows = np.arange(params.K)
         best_lam = L[rows, idx]
-        best = v[rows, idx]
+    d = 1.0 / (1.0 + best_lam[:, None] * (mu - 1.0))
+    best = np.einsum("kai,ki->ka", X, d * np.einsum("kai,ka->ki", X.conj(), h))
     return best / np.linalg.norm(best, axis=1, keepdims=True)
+
+
+def _pareto_basis(B_clean, B_echo, h):
+    """A basis X (K, Q, Q) with ``X^H B_clean X = I`` and ``X^H B_echo X = diag(mu)`` per UE.
+
+    The generalised eigenvectors of the pencil ``(B_echo, B_clean)`` (Cholesky
+    ``B_clean = L L^H``, then the Hermitian eigenproblem of ``L^{-1} B_echo L^{-H}``)
+    diagonalise every ``lam B_echo + (1 - lam) B_clean`` at once.  Returns ``X``,
+    ``mu`` (K, Q) and ``|X^H h_k|^2`` (K, Q).
+    """
+    L = np.linalg.cholesky(B_clean)
+    Li = np.linalg.inv(L)
+    M = Li @ B_echo @ np.swapaxes(Li, -1, -2).conj()
+    mu, Y = np.linalg.eigh(0.5 * (M + np.swapaxes(M, -1, -2).conj()))
+    X = np.swapaxes(Li, -1, -2).conj() @ Y
+    c2 = np.abs(np.einsum("kai,ka->ki", X.conj(), h)) ** 2
+    return X, np.maximum(mu, 1.0), c2

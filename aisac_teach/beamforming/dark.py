@@ -1,0 +1,107 @@
+"""Starts for psi = 1 that keep chosen sensing directions dark: the echo QoS without a creeping ascent.
+
+With ``ul_qos="echo"`` the echo of location j in UE k's UL combiner is
+``m_kj b_j^H S b_j`` (eq. (5) with xi = 1, (12c)).  Under the printed alpha the echo
+weights ``m_kj`` are ~1e8 times a UE's UL signal when the UE and the location share
+an elevation (the vertical ULA sees elevation only, so the combiner cannot null one
+without the other): the echo QoS then pins ``b_j^H S b_j`` near zero, while (P1a) needs
+it above a (tiny) floor.  The DL-optimal beams of the dual search light every
+direction, so they miss the echo QoS, and the constrained ascent from a phase-1 point
+redistributes the DL power by quadratic-transform steps that creep (measured: 60 SOCP
+steps reach 0.94-0.99 of the value 300 steps reach).
+
+Here the DL problem is solved exactly with the dark directions taken out: for a set D
+of locations, the beams live in the orthogonal complement of ``{b_j : j in D}``, which
+is the psi = 0 problem with the projected channels ``P hd_k`` (``hd_k^H P w = (P hd_k)^H w``),
+so the batched dual search (:func:`aisac_teach.beamforming.dual.search_dual`) finds its
+best beams, DL QoS and power exact.  Each dark location then gets a dedicated sensing
+beam ``r_j`` along ``b_j`` carrying just the power its (P1a) needs (with the MVDR
+sensing combiners; a few fixed-point rounds because the combiners see the clutter of
+the others), taken from the DL beams by a common scale.  Every candidate is then a
+start of the usual polish (:func:`aisac_teach.beamforming.steps.ascend`), and kept only
+if it meets every constraint.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+
+from .problem import SlotProblem, VectorBeams
+from .steps import update_receivers
+
+__all__ = ["dark_sets", "dark_starts"]
+
+
+class _Projected:
+    """The attributes :func:`~aisac_teach.beamforming.dual.search_dual` reads, with projected DL channels."""
+
+    def __init__(self, prob: SlotProblem, P: np.ndarray, floor_margin: float = 1e-5):
+        self.hd = prob.hd @ P.T  # rows (P hd_k)^T, P Hermitian: (P hd_k)^H w = hd_k^H P w
+        # floors a little above (12b): the dark locations' sensing beams take power and add interference
+        self.K, self.Q, self.gamma_dl = prob.K, prob.Q, prob.gamma_dl * (1.0 + floor_margin)
+
+
+def dark_sets(J: int, max_sets: int = 15) -> list[tuple[int, ...]]:
+    """Nonempty sets of locations to keep dark: all of them for J <= 4, else singles, pairs and all J."""
+    if 2**J - 1 <= max_sets:
+        sizes = range(1, J + 1)
+    else:
+        sizes = (1, 2)
+    sets = [s for n in sizes for s in itertools.combinations(range(J), n)]
+    if J > 4:
+        sets.append(tuple(range(J)))
+    return sets[:max_sets]
+
+
+def _null_projector(b: np.ndarray) -> np.ndarray:
+    """``I - B (B^H B)^+ B^H`` for the columns ``B = b.T`` (Q, n): the complement of their span."""
+    B = b.T
+    return np.eye(B.shape[0]) - B @ np.linalg.pinv(B)
+
+
+def _light_dark(prob: SlotProblem, x: VectorBeams, dark, rounds: int = 4, margin: float = 1.02) -> VectorBeams:
+    """Give each dark location a beam along ``b_j`` with the power its (P1a) needs, from the DL budget."""
+    nb = np.sum(np.abs(prob.b) ** 2, axis=1)
+    rho = np.zeros(prob.J)
+    w0 = x.w.copy()
+    for _ in range(rounds):
+        st = prob.state(x)
+        sinr = st.sinr_sens
+        for j in dark:
+            # SINR_j is linear in b_j^H S b_j at fixed combiners and clutter: scale that term to the floor
+            own = np.sum(np.abs(prob.b[j].conj() @ x.w.T) ** 2) + np.abs(prob.b[j].conj() @ x.r[j]) ** 2
+            if sinr[j] >= prob.gamma_sens * margin or not np.isfinite(sinr[j]):
+                continue
+            need = own * prob.gamma_sens * margin / max(sinr[j], 1e-300) if own > 0 else None
+            if need is None:
+                # nothing reflects yet: start from the single-location bound (no clutter, matched combiner)
+                need = prob.gamma_sens * margin / (prob.gp * prob.alpha_s[j] ** 2 * nb[j])
+            rho[j] += max(need - own, 0.0) / nb[j]
+        if rho.sum() >= 1.0:
+            return x
+        y = x.copy()
+        y.w = w0 * np.sqrt(1.0 - rho.sum())
+        y.r = np.sqrt(rho)[:, None] * prob.b / np.sqrt(nb)[:, None]
+        x = update_receivers(prob, y)
+    return x
+
+
+def dark_starts(prob: SlotProblem, rng, n_explore: int = 128, n_local: int = 12) -> list[VectorBeams]:
+    """Feasible starts with the sensing directions of each :func:`dark_sets` set kept dark (psi = 1)."""
+    from .dual import search_dual
+
+    starts = []
+    for dark in dark_sets(prob.J):
+        P = _null_projector(prob.b[list(dark)])
+        found = search_dual(_Projected(prob, P), rng, n_explore, n_local, n_keep=1)
+        if not found:
+            continue
+        x = VectorBeams(w=found[0][1] @ P.T, v=prob.hu / np.linalg.norm(prob.hu, axis=1, keepdims=True),
+                        r=np.zeros((prob.J, prob.Q), complex),
+                        u=prob.b / np.linalg.norm(prob.b, axis=1, keepdims=True))
+        x = _light_dark(prob, update_receivers(prob, x), dark)
+        if prob.state(x).feasible:
+            starts.append(x)
+    return starts

@@ -1,0 +1,68 @@
+"""Dark-direction starts for ul_qos="echo" (beamforming/dark.py): what they promise, and what they add to fast."""
+
+import numpy as np
+import pytest
+
+import aisac_teach as at
+from aisac_teach.beamforming import SlotProblem
+from aisac_teach.beamforming.dark import _null_projector, dark_sets, dark_starts
+from aisac_teach.beamforming.fast import solve_fast
+
+# Echo slots of benchmarks/bench_beamforming.make_slots(30, 1) where the phase-1 ascent alone
+# stopped well below the dark starts (printed alpha, calibrated thresholds).
+ECHO_SLOTS = [(200.0, 5118, (15, 19)), (60.0, 9038, (4, 10))]
+
+
+def _slot(altitude_m, seed, cell, model="paper"):
+    sc = at.Scenario.paper(seed=seed, params=at.SystemParams.paper(altitude_m=altitude_m, ul_qos="echo",
+                                                                    sensing_model=model))
+    q = sc.position_of(*cell)
+    return sc, q, SlotProblem(sc.params, at.channels(sc, q), 1)
+
+
+def test_dark_sets():
+    assert dark_sets(1) == [(0,)]
+    assert len(dark_sets(3)) == 7 and set(dark_sets(3)[-1]) == {0, 1, 2}
+    sets = dark_sets(6)
+    assert len(sets) <= 15 and all(len(s) >= 1 for s in sets) and len(set(sets)) == len(sets)
+
+
+def test_null_projector_is_the_complement_of_the_span():
+    rng = np.random.default_rng(0)
+    b = rng.normal(size=(2, 8)) + 1j * rng.normal(size=(2, 8))
+    P = _null_projector(b)
+    assert np.allclose(P @ P, P) and np.allclose(P, P.conj().T)
+    assert np.allclose(P @ b.T, 0, atol=1e-12)
+    assert np.trace(P).real == pytest.approx(6)
+
+
+@pytest.mark.parametrize("altitude_m,seed,cell", ECHO_SLOTS)
+def test_dark_starts_are_feasible_and_keep_their_directions_dark(altitude_m, seed, cell):
+    _, _, prob = _slot(altitude_m, seed, cell)
+    starts = dark_starts(prob, np.random.default_rng(0))
+    assert starts, "some dark set gives a feasible start at this slot"
+    nb = np.sum(np.abs(prob.b) ** 2, axis=1)
+    for x in starts:
+        assert prob.state(x).feasible
+        # a dark direction carries only its own sensing beam's (tiny) power
+        lit = np.sum(np.abs(prob.b.conj() @ x.w.T) ** 2, axis=1) / nb
+        dark = np.flatnonzero(lit < 1e-12)
+        assert dark.size >= 1
+        assert np.all(np.sum(np.abs(x.r[dark]) ** 2, axis=1) < 1e-3)
+
+
+@pytest.mark.parametrize("altitude_m,seed,cell", ECHO_SLOTS)
+def test_fast_with_dark_starts_is_never_worse_and_evaluate_agrees(altitude_m, seed, cell):
+    sc, q, prob = _slot(altitude_m, seed, cell)
+    without = solve_fast(prob, dark=False)
+    with_dark = solve_fast(prob)
+    assert with_dark.x is not None
+    v0 = prob.state(without.x).objective_nats if without.x is not None else -np.inf
+    v1 = prob.state(with_dark.x).objective_nats
+    assert v1 >= v0 - 1e-9 * abs(v0)
+    res = at.optimize_beamforming(sc, q, 1, "fast")
+    m = at.evaluate(sc, q, res.beams, 1)  # the model module re-checks every constraint
+    assert m.feasible, m.violations
+    assert np.all(m.sinr_ul_echo >= sc.params.sinr_ul_min * (1 - 1e-6))
+    assert np.all(m.sinr_sens >= sc.params.sinr_sens_min * (1 - 1e-6))
+    assert m.throughput == pytest.approx(res.throughput, rel=1e-6)

@@ -1,6 +1,7 @@
 """Experiments of Section IV on tiny settings: settings, grid mapping, rate-map reuse, resume, dask == local."""
 
 import math
+import os
 
 import numpy as np
 import pytest
@@ -109,3 +110,37 @@ def test_paired_optimised_and_equal_power_maps_match_separate_runs(tmp_path):
     with E.Executor(jobs=1, cache_dir=None, progress=False) as ex:
         np.testing.assert_array_equal(ex.rate_map(sc, 1, backend=E.equal_power_rate), eq)
         np.testing.assert_array_equal(ex.rate_map(sc, 1), opt)
+
+
+def _power(x, y):
+    return x**y, os.getpid()
+
+
+def test_executor_map_keeps_order_on_processes_and_dask():
+    args = [(2, 3), (3, 2), (5, 1)]
+    with E.Executor(jobs=1, progress=False) as ex:
+        here = ex.map(_power, args)
+    with E.Executor(jobs=2, progress=False) as ex:
+        procs = ex.map(_power, args)
+    assert [v for v, _ in here] == [v for v, _ in procs] == [8, 9, 5]
+    assert {pid for _, pid in here} == {os.getpid()}
+    assert os.getpid() not in {pid for _, pid in procs}  # the calls ran in worker processes
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+        with E.Executor(scheduler=client, progress=False) as ex:
+            assert [v for v, _ in ex.map(_power, args)] == [8, 9, 5]
+
+
+def test_fig4_on_two_workers_is_cached_and_monotone(tmp_path):
+    # (Alg. 4's SDP path amplifies last-bit differences between a first and a re-used cvxpy
+    # compilation, so runs in different processes are compared through the cache, not bit by bit.)
+    s = E.Settings.tiny(grid_n=3, fig4_outer_iter=2)
+    with E.Executor(jobs=2, cache_dir=tmp_path, progress=False) as ex:
+        two = E.figure_data("fig4", s, ex)
+    assert len(two["slots"]) == 2 and [sl["cell"] for sl in two["slots"]] == [[0, 1], [1, 1]]
+    for sl in two["slots"]:
+        h = np.array(sl["history"])
+        assert np.all(np.diff(h) >= -1e-9 * np.abs(h[:-1]))  # Alg. 4 accepts only steps that do not lose
+    with E.Executor(jobs=1, cache_dir=tmp_path, progress=False) as ex:
+        assert E.figure_data("fig4", s, ex)["slots"] == two["slots"]  # read back, not recomputed

@@ -121,6 +121,24 @@ class Executor:
     def __exit__(self, *exc):
         self.close()
 
+    def map(self, fn, arg_list) -> list:
+        """``[fn(*args) for args in arg_list]`` on this executor's workers, in order (``fn`` picklable).
+
+        For the few independent long calls a figure makes besides its rate maps (Fig. 4's two
+        Alg. 4 runs): one process per call up to ``jobs``, or the dask cluster; one BLAS
+        thread each, as for rate-map cells.
+        """
+        arg_list = [tuple(a) for a in arg_list]
+        if len(arg_list) <= 1 or (self._client is None and self.jobs <= 1):
+            return [fn(*a) for a in arg_list]
+        if self._client is not None:
+            futures = [self._client.submit(_one_blas_thread_apply, fn, a, pure=False) for a in arg_list]
+            return self._client.gather(futures)
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(max_workers=min(self.jobs, len(arg_list))) as pool:
+            return list(pool.map(_one_blas_thread_apply, [fn] * len(arg_list), arg_list))
+
     def rate_map(self, scenario: Scenario, psi: int, method: str = "fast", backend=None) -> np.ndarray:
         """:func:`aisac_teach.rate_map` of ``scenario`` on this executor."""
         return self._maps(scenario, psi, method, (backend,))[0]
@@ -153,3 +171,13 @@ def _optimised_and_equal_power(scenario, q, psi, method):
     opt = float(ref.metrics.throughput) if ref.feasible else -math.inf
     eq = _qos_rate(baseline_beamforming(scenario, q, psi, "equal_power", reference=ref.beams))
     return [opt, eq]
+
+
+def _one_blas_thread_apply(fn, args):
+    """``fn(*args)`` with one BLAS thread (:func:`aisac_teach.reproduce.cells.one_blas_thread`)."""
+    limits = one_blas_thread()
+    try:
+        return fn(*args)
+    finally:
+        if limits is not None:
+            limits.restore_original_limits()

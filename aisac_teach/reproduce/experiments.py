@@ -184,23 +184,27 @@ def fig4(settings: Settings, ex: Executor) -> dict:
     sc = scenario_for(settings, settings.ue_seed)
     n = sc.params.grid_n
     cells = [sc.start_cell, (n // 2, n // 2)]
-    slots = []
-    bar = progress_bar(len(cells), 0, "fig4: Alg. 4 at two slots", ex.progress)
-    for cell in cells:
-        doc = {"format": _FORMAT, "fig": "fig4", "params": dataclasses.asdict(sc.params),
-               "ue": sc.ue_positions.tolist(), "cell": list(cell), "outer_iter": settings.fig4_outer_iter,
-               "version": _version()}
-        cached = _cache_get(ex.cache_dir, "fig4", doc)
-        if cached is None:
-            res = optimize_beamforming(sc, sc.position_of(*cell), 1, method="paper", allow_infeasible=True,
-                                       outer_iter=settings.fig4_outer_iter, time_budget_s=1e9)
-            cached = {"cell": [int(c) for c in cell], "history": [float(h) for h in res.history],
-                      "feasible": bool(res.feasible)}
-            _cache_put(ex.cache_dir, "fig4", doc, cached)
-        slots.append(cached)
+    docs = [{"format": _FORMAT, "fig": "fig4", "params": dataclasses.asdict(sc.params),
+             "ue": sc.ue_positions.tolist(), "cell": list(cell), "outer_iter": settings.fig4_outer_iter,
+             "version": _version()} for cell in cells]
+    slots = [_cache_get(ex.cache_dir, "fig4", doc) for doc in docs]
+    todo = [i for i, got in enumerate(slots) if got is None]
+    bar = progress_bar(len(cells), len(cells) - len(todo), "fig4: Alg. 4 at two slots", ex.progress)
+    # the two runs are independent: side by side on the executor's workers
+    for i, got in zip(todo, ex.map(_fig4_slot, [(sc, cells[i], settings.fig4_outer_iter) for i in todo])):
+        slots[i] = got
+        _cache_put(ex.cache_dir, "fig4", docs[i], got)
         bar.update(1)
     bar.close()
     return {"figure": "fig4", "psi": 1, **_tag(settings), "method": "paper", "slots": slots}
+
+
+def _fig4_slot(sc, cell, outer_iter) -> dict:
+    """One Fig. 4 curve: Alg. 4's history at ``cell`` (psi = 1)."""
+    res = optimize_beamforming(sc, sc.position_of(*cell), 1, method="paper", allow_infeasible=True,
+                               outer_iter=outer_iter, time_budget_s=1e9)
+    return {"cell": [int(c) for c in cell], "history": [float(h) for h in res.history],
+            "feasible": bool(res.feasible)}
 
 
 def fig5(settings: Settings, ex: Executor) -> dict:

@@ -239,12 +239,20 @@ def _interior_point(G, T0, gm, mu0=1.0, mu_min=1e-10, max_iter=60, tol=1e-9, pru
         dz = mua[:, None] / c - za - sig * (Jc @ d[..., None])[..., 0]
         slope = np.sum(rhs * d, axis=-1)
         merit0 = f + mua * np.sum(np.log(c), axis=-1)
-        Tt = (Ta[:, None, :] + _ALPHAS[None, :, None] * d[:, None, :]).reshape(-1, K)
-        _, _, _, ft, ct = _sinr_terms(G, _softmax(Tt), gm)
-        ct = ct.reshape(n, nA, K)
-        inside = np.all(ct >= np.minimum(0.01, mua)[:, None, None] * c[:, None, :], axis=-1)  # tau = max(0.99, 1 - mu)
-        merit = ft.reshape(n, nA) + mua[:, None] * np.sum(np.log(np.where(inside[..., None], ct, 1.0)), axis=-1)
-        ok = inside & (merit >= merit0[:, None] + 1e-4 * _ALPHAS[None, :] * slope[:, None] - 1e-13 * np.abs(merit0)[:, None])
+        # trial points: the full step for every start, the shorter ones only where it fails
+        ft = np.full((n, nA), -np.inf)
+        ct = np.full((n, nA, K), -np.inf)
+        ok = np.zeros((n, nA), bool)
+        _, _, _, ft[:, 0], ct[:, 0] = _sinr_terms(G, _softmax(Ta + d), gm)
+        ok[:, :1] = _trial_ok(ft[:, :1], ct[:, :1], c, mua, merit0, slope, _ALPHAS[:1])
+        back = np.flatnonzero(~ok[:, 0])
+        if back.size:
+            Tt = (Ta[back, None, :] + _ALPHAS[None, 1:, None] * d[back, None, :]).reshape(-1, K)
+            _, _, _, fb, cb = _sinr_terms(G, _softmax(Tt), gm)
+            ft[back, 1:] = fb.reshape(back.size, nA - 1)
+            ct[back, 1:] = cb.reshape(back.size, nA - 1, K)
+            ok[back, 1:] = _trial_ok(ft[back, 1:], ct[back, 1:], c[back], mua[back], merit0[back], slope[back],
+                                     _ALPHAS[1:])
         moved = ok.any(axis=-1)
         first = np.argmax(ok, axis=-1)
         alpha = np.where(moved, _ALPHAS[first], 0.0)
@@ -272,14 +280,27 @@ def _interior_point(G, T0, gm, mu0=1.0, mu_min=1e-10, max_iter=60, tol=1e-9, pru
     return T, it
 
 
-def _repair(G, T, gm, rounds: int = 10, margin: float = 0.05):
+def _trial_ok(ft, ct, c, mu, merit0, slope, alphas):
+    """Which trial steps (lengths ``alphas``, values ``ft`` (n, m), ``ct`` (n, m, K)) keep ``c`` inside and pass Armijo.
+
+    Inside: every ``c_k`` keeps at least ``min(0.01, mu)`` of its value (fraction to the
+    boundary); Armijo on the barrier merit ``f + mu sum log c``.  Returns (n, m) booleans.
+    """
+    inside = np.all(ct >= np.minimum(0.01, mu)[:, None, None] * c[:, None, :], axis=-1)  # tau = max(0.99, 1 - mu)
+    merit = ft + mu[:, None] * np.sum(np.log(np.where(inside[..., None], ct, 1.0)), axis=-1)
+    return inside & (merit >= merit0[:, None] + 1e-4 * alphas[None, :] * slope[:, None] - 1e-13 * np.abs(merit0)[:, None])
+
+
+def _repair(G, T, gm, rounds: int = 10, margin: float = 0.05, keep_best: int | None = None):
     """Lift the log-power of every UE below its QoS floor (12b) by its shortfall, round after round.
 
     ``log gamma_k`` rises by ``(1 - lam_k)`` per unit of ``T_k`` (the MMSE gain
     ``q_k^-`` does not depend on ``lam_k``), so each round nearly closes the gap; the
     others' SINRs fall a little (more interference), hence the rounds (a Yates
     power-control iteration in log form).  Only the points still below a floor
-    are re-evaluated, and after two rounds only those within a factor e^2 of it.
+    are re-evaluated, and after two rounds only those within a factor e^2 of it
+    (and, with ``keep_best``, only the ``keep_best`` of them with the largest objective:
+    the search starts from a few dozen points, and the rounds creep for most of the others).
     Explored points that set users a little too low (e.g. the subset starts)
     become strictly feasible starts.  Returns ``(T, f, c)`` of the repaired points.
     """
@@ -298,6 +319,8 @@ def _repair(G, T, gm, rounds: int = 10, margin: float = 0.05):
         if r >= 1:
             still &= np.min(c[act], axis=-1) > -2.0
         act = act[still]
+        if keep_best is not None and r >= 1 and act.size > keep_best:
+            act = act[np.argsort(-f[act])[:keep_best]]
     return T, f, c
 
 
@@ -330,7 +353,7 @@ def _beams_of(prob: SlotProblem, lam):
 
 
 def search_dual(prob: SlotProblem, rng, n_explore: int = 512, n_local: int = 24, warm_start=None,
-                max_iter: int = 30, n_keep: int = 6, flip_steps=(3.0,)):
+                max_iter: int = 30, n_keep: int = 6, flip_steps=(3.0,), repair_keep: int | None = None):
     """Best DL beams for psi = 0 via the dual uplink: explore, then one batched Newton ascent.
 
     Maximises ``sum_k log(1 + gamma_k(lam))`` over the simplex of dual powers
@@ -359,7 +382,7 @@ def search_dual(prob: SlotProblem, rng, n_explore: int = 512, n_local: int = 24,
             raise ValueError(f"warm_start must hold nonnegative dual powers of shape (K,) or (n, K) with K = {K}")
         n_warm = W.shape[0]
         parts.insert(0, np.log(np.maximum(W / W.sum(axis=-1, keepdims=True), 1e-300)))
-    T, f, c = _repair(G, np.concatenate(parts), gm)
+    T, f, c = _repair(G, np.concatenate(parts), gm, keep_best=4 * n_local if repair_keep is None else repair_keep)
     feas = np.all(c > 0, axis=-1)
     idx = np.flatnonzero(feas[n_warm:]) + n_warm
     idx = _diverse(idx[np.argsort(-f[idx])], c, n_local)

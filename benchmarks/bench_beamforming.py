@@ -181,10 +181,18 @@ def main(argv=None) -> int:
         if args.paper_slots:
             res["paper"] = run_here(slots[: args.paper_slots], psi, "paper")
         for name, rows in res.items():
-            s = summary(rows)
-            lines.append(f"| {psi} | {name} | {len(rows)} | {1e3 * s['median_wall_s']:.1f} | {1e3 * s['median_cpu_s']:.1f} | "
-                         f"{s['max_wall_s']:.2f} | {s['median_throughput']:.3f} | {100 * s['feasible']:.0f} % |")
-            print(lines[-1], flush=True)
+            groups = [("", rows)]
+            if name != "paper" and psi:  # the two readings of (P1c) cost very differently with psi = 1
+                groups += [(f", ul_qos={q}", [r for r, sl in zip(rows, slots) if sl["ul_qos"] == q])
+                           for q in ("clean", "echo")]
+            for tag, grp in groups:
+                if not grp:
+                    continue
+                s = summary(grp)
+                lines.append(f"| {psi} | {name}{tag} | {len(grp)} | {1e3 * s['median_wall_s']:.1f} | "
+                             f"{1e3 * s['median_cpu_s']:.1f} | {s['max_wall_s']:.2f} | {s['median_throughput']:.3f} | "
+                             f"{100 * s['feasible']:.0f} % |")
+                print(lines[-1], flush=True)
         cmp_main = compare(res["fast"], res["main fast"])
         sf, sm = summary(res["fast"]), summary(res["main fast"])
         note = (f"psi = {psi}: main fast / fast median wall time = {sm['median_wall_s'] / sf['median_wall_s']:.1f}x "
@@ -206,7 +214,7 @@ def main(argv=None) -> int:
     lines += ["", *[f"- {n}" for n in notes], "",
               f"Load average (1 min) at start / end: {load0:.1f} / {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs; "
               "wall times above CPU times mean the machine was shared. The first call of each method is untimed.",
-              "Per-slot data: `beamforming.json` next to this file."]
+              f"Per-slot data: `{Path(args.out).with_suffix('.json').name}` next to this file."]
     write_report(args.out, lines, record)
     return 0
 

@@ -353,7 +353,8 @@ def _beams_of(prob: SlotProblem, lam):
 
 
 def search_dual(prob: SlotProblem, rng, n_explore: int = 512, n_local: int = 24, warm_start=None,
-                max_iter: int = 30, n_keep: int = 6, flip_steps=(3.0,), repair_keep: int | None = None):
+                max_iter: int = 30, n_keep: int = 6, flip_steps=(3.0,), repair_keep: int | None = None,
+                flip_iter: int = 8):
     """Best DL beams for psi = 0 via the dual uplink: explore, then one batched Newton ascent.
 
     Maximises ``sum_k log(1 + gamma_k(lam))`` over the simplex of dual powers
@@ -366,7 +367,9 @@ def search_dual(prob: SlotProblem, rng, n_explore: int = 512, n_local: int = 24,
     mixtures with the best explored points) seeds the ascent.  ``warm_start``:
     optional dual powers (K,) or (n, K), e.g. a neighbouring cell's, added as starts.
     ``flip_steps``: from the best point, each UE at its floor is released by these
-    log-power steps and the ascent runs again from there (an active-set exchange).
+    log-power steps and the ascent runs again from there (an active-set exchange), for
+    ``flip_iter`` interior-point iterations (8: at the test's cell (11, 19) the value agrees
+    with 15 iterations to 1e-10; 6 loses 5e-7).
 
     Returns a list of ``(value, w (K, Q), T (K,))`` for the ``n_keep`` best distinct
     local optima found, best first (``lam = softmax(T)`` are its dual powers).
@@ -412,7 +415,7 @@ def search_dual(prob: SlotProblem, rng, n_explore: int = 512, n_local: int = 24,
             S, _, cs = _repair(G, S, gm)
             S = S[np.all(cs > 0, axis=-1)]
             if S.shape[0]:
-                Ts, _ = _interior_point(G, S, gm, max_iter=15, prune_at=5, n_polish=2)
+                Ts, _ = _interior_point(G, S, gm, max_iter=flip_iter, prune_at=5, n_polish=2)
                 Tf = np.concatenate([Tf, Ts])
                 _, _, _, f, c = _sinr_terms(G, _softmax(Tf), gm)
     lam = _softmax(Tf)

@@ -1,0 +1,71 @@
+"""How ``reproduce --scheduler`` scales with dask workers, beside local ``--jobs``, cold caches.
+
+Usage::
+
+    python benchmarks/bench_dask.py [--figures fig6a] [--preset quick] [--workers 1,2] [--out benchmarks/results/dask.md]
+
+For each worker count W a ``distributed.LocalCluster(n_workers=W, threads_per_worker=1)``
+is started here and ``python -m aisac_teach reproduce <figures> --<preset> --scheduler
+tcp://...`` runs against it in a subprocess with a fresh cache; the same figures also run
+with ``--jobs W`` (local processes).  The cluster's start-up is not timed (a real cluster
+runs already).  On this 2-core machine more than 2 workers cannot help; on a cluster the
+time of the rate-map cells divides by the workers until the per-figure serial parts (the
+trajectory searches, drawing, the start-up of the command) dominate.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def run(args: list[str]) -> float:
+    with tempfile.TemporaryDirectory() as tmp:
+        cmd = [sys.executable, "-m", "aisac_teach", "reproduce", *args, "--cache", f"{tmp}/cache",
+               "--out", f"{tmp}/out", "--no-progress"]
+        t0 = time.perf_counter()
+        subprocess.run(cmd, check=True, cwd=ROOT, capture_output=True, text=True)
+        return time.perf_counter() - t0
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--figures", default="fig6a")
+    ap.add_argument("--preset", default="quick", choices=("quick", "full"))
+    ap.add_argument("--workers", default="1,2")
+    ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "dask.md"))
+    a = ap.parse_args()
+    from distributed import LocalCluster
+
+    figs = a.figures.split(",")
+    preset = ["--quick"] if a.preset == "quick" else []
+    rows = []
+    for w in [int(x) for x in a.workers.split(",")]:
+        local = run([*figs, *preset, "--jobs", str(w)])
+        with LocalCluster(n_workers=w, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+            dask = run([*figs, *preset, "--scheduler", cluster.scheduler_address])
+        rows.append((w, local, dask))
+        print(f"workers {w}: local --jobs {w} {local:.1f} s, dask {dask:.1f} s", flush=True)
+    base_local, base_dask = rows[0][1], rows[0][2]
+    lines = ["# `reproduce --scheduler` on a dask LocalCluster vs local `--jobs`", "",
+             f"`python benchmarks/bench_dask.py --figures {a.figures} --preset {a.preset} --workers {a.workers}` on "
+             f"{platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}; cold caches, "
+             f"load average at the end {os.getloadavg()[0]:.1f}.", "",
+             "| workers | local `--jobs` s | speed-up | dask `--scheduler` s | speed-up |", "| --- | --- | --- | --- | --- |"]
+    for w, local, dask in rows:
+        lines.append(f"| {w} | {local:.1f} | {base_local / local:.2f}x | {dask:.1f} | {base_dask / dask:.2f}x |")
+    Path(a.out).write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

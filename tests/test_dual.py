@@ -203,3 +203,13 @@ def test_active_set_exchange_finds_the_narrow_better_optimum():
     with_flip = dual.search_dual(prob, np.random.default_rng(0))[0][0]
     assert with_flip >= old - 1e-7 * abs(old)
     assert with_flip >= without
+
+
+def test_psi1_candidates_keep_the_better_polish_at_default_cells():
+    """Default scenario, psi = 1, cells (16, 14) and (17, 15): with a less converged active-set
+    exchange (8 iterations) the polish started from other candidates and ended 2.7 % and 2.2 % lower
+    (104.03 and 112.50 bit/s/Hz); these are the values of the converged exchange."""
+    sc = at.Scenario.paper()
+    for cell, value in (((16, 14), 106.862), ((17, 15), 114.998)):
+        res = at.optimize_beamforming(sc, sc.position_of(*cell), 1, "fast")
+        assert res.throughput >= value * (1 - 1e-5)

@@ -369,7 +369,8 @@ def search_dual(prob: SlotProblem, rng, n_explore: int = 512, n_local: int = 24,
     ``flip_steps``: from the best point, each UE at its floor is released by these
     log-power steps and the ascent runs again from there (an active-set exchange), for
     ``flip_iter`` interior-point iterations (8: at the test's cell (11, 19) the value agrees
-    with 15 iterations to 1e-10; 6 loses 5e-7).
+    with 15 iterations to 1e-10; 6 loses 5e-7; ``solve_fast`` asks 15 with psi = 1, whose
+    candidates depend on it).
 
     Returns a list of ``(value, w (K, Q), T (K,))`` for the ``n_keep`` best distinct
     local optima found, best first (``lam = softmax(T)`` are its dual powers).

@@ -92,7 +92,9 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
     t0 = time.perf_counter()
     rng = np.random.default_rng(0) if rng is None else rng
     base = update_receivers(prob, initial_beams(prob, "rzf"))
-    found = search_dual(prob, rng, n_explore, n_local, warm_start=warm_start)
+    # psi = 1 polishes several candidates, and which ones depends on the active-set exchange's
+    # optimum being converged: 8 iterations of it lost 2.2-2.7 % at 2 of 400 default psi = 1 cells
+    found = search_dual(prob, rng, n_explore, n_local, warm_start=warm_start, flip_iter=15 if prob.psi else 8)
     best, best_hist, seen, dual_powers = None, [], [], None
 
     was_blocked = []

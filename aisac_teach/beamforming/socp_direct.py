@@ -19,7 +19,8 @@ variables, 1679 rows and 270 cones for K = 6, Q = 12, J = 3); here
 * (12b) is one cone per UE, ``||sqrt(gamma) [hd_k^H w_i (i != k), hd_k^H r_j, 1]|| <=
   Re(hd_k^H w_k)`` (a common phase per beam is free), and (12d) one cone ``||x|| <= 1``.
 
-That is ~10x fewer nonzeros; one step takes a few milliseconds instead of ~90.
+That is about half the nonzeros, a tenth of the cones, and 3-5x less time per step (measured: 7-26 ms against 22-90 ms
+through cvxpy, tests/test_socp_direct.py cases).
 The phase-1 modes (rare: once per slot at most) stay in :mod:`aisac_teach.beamforming.socp`.
 """
 

@@ -68,6 +68,7 @@ BASELINE_STYLES = {
     "optimised": Style("optimised", "k", "o", "-"),
     "equal_power": Style("equal power", "0.35", "v", "--"),
     "random": Style("random", "0.6", "x", ":"),
+    "equal_split": Style("equal split of the optimised directions", "0.5", "^", "-."),
 }
 #: A path drawn without a scheme (:func:`aisac_teach.plotting.draw_scenario`'s ``trajectory``).
 PATH_STYLE = Style("trajectory", "k", ".", "-")

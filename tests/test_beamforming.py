@@ -29,14 +29,14 @@ def test_fast_returns_feasible_beams_checked_by_evaluate(sc, cell, psi):
     np.testing.assert_allclose(at.beamforming.sdr.rank_one_ratio(res.beams.W), 1.0, atol=1e-9)  # vectors: rank one
 
 
-def test_fast_beats_random_beams_and_the_qt_ascent(sc):
-    """Equal power is not compared: it ignores the QoS floors (a starved UE can raise the sum rate)."""
+def test_fast_beats_equal_power_random_beams_and_the_qt_ascent(sc):
+    """Equal power is the same problem with the power split fixed: never above the optimum."""
     for cell in CELLS[:3]:
         q = sc.position_of(*cell)
         res = at.optimize_beamforming(sc, q, 0, "fast")
         eq = at.baseline_beamforming(sc, q, 0, "equal_power", reference=res.beams)
         rnd = at.baseline_beamforming(sc, q, 0, "random", seed=1)
-        assert eq.throughput > rnd.throughput and res.throughput > rnd.throughput
+        assert eq.feasible and res.throughput >= eq.throughput > rnd.throughput
         # the paper's W update (QT steps, SOCP when QoS binds) from the phase-1 point
         prob = SlotProblem.at(sc, q, 0)
         log = bf.Log()

@@ -368,5 +368,5 @@ def test_a_registered_baseline_runs_through_baseline_beamforming(monkeypatch):
     # re-evaluated by the model: half the transmit power of the equal-power beams
     assert np.trace(half.beams.W.sum(axis=0)).real == pytest.approx(0.5 * np.trace(full.beams.W.sum(axis=0)).real)
     assert half.throughput == pytest.approx(at.evaluate(sc, q, half.beams, 0).throughput, rel=1e-12)
-    with pytest.raises(ValueError, match=r"kind must be one of \('equal_power', 'random', 'half_power'\)"):
+    with pytest.raises(ValueError, match=r"kind must be one of \('equal_power', 'random', 'equal_split', 'half_power'\)"):
         at.baseline_beamforming(sc, q, 0, "zf")

@@ -13,7 +13,7 @@ Layout of this package (the algorithm layer; it imports only the model modules):
   the methods, each ``method(prob, *, rng, **options) -> MethodOutput``;
 * :mod:`.global_opt`: the certified psi = 0 optimum (``"global"``), the exact psi = 0 QoS test;
 * :mod:`.result`: :class:`MethodOutput`, :class:`BeamformingResult`, :func:`build_result`;
-* :mod:`.baselines`: the benchmark beamformers of Fig. 8.
+* :mod:`.baselines`: the benchmark beamformers of Fig. 8 (:mod:`.equal_power`: the equal-power search).
 
 Adding a method: write ``def mine(prob, *, rng, **options) -> MethodOutput`` and add
 ``METHODS["mine"] = mine``; :func:`optimize_beamforming`, the rate maps and the command line

@@ -1,4 +1,4 @@
-"""The benchmark beamformers of Fig. 8: equal power along the optimised directions, and random beams."""
+"""The benchmark beamformers of Fig. 8: equal power (directions optimised under the floors), random beams, and the equal split of the optimised directions."""
 
 from __future__ import annotations
 
@@ -10,17 +10,40 @@ from ..channels import channels
 from ..geometry import Scenario
 from ..metrics import Beams, evaluate_channels
 from ..params import _check_psi
+from .equal_power import equal_power_beams
 from .receivers import sensing_combiners, ul_combiners
 from .result import BeamformingResult
 
-__all__ = ["BASELINES", "baseline_beamforming", "equal_power", "random_beams"]
+__all__ = ["BASELINES", "baseline_beamforming", "equal_power", "equal_split", "random_beams"]
 
 def equal_power(scenario: Scenario, q, psi: int, *, reference: Beams | None = None, seed: int = 0) -> Beams:
-    """Equal-power beams: the directions of the optimised DL beams, ``P_max / K`` per UE (Fig. 8).
+    """Equal-power beams (Fig. 8): ``P_max / K`` per UE, R = 0, directions optimised under the QoS floors.
+
+    The paper's power-allocation benchmark of the same problem
+    (:mod:`aisac_teach.beamforming.equal_power` says why the directions are searched and
+    how): the slot's throughput with the power split fixed, the floors (P1a)-(P1c) still
+    asked.  ``reference`` (optimised beams, optional) adds its directions to the
+    candidates; ``seed`` draws the search's random starts.
+    """
+    ref_w = None if reference is None else _principal_vectors(reference.W)
+    return equal_power_beams(scenario.params, channels(scenario, q), psi, reference_w=ref_w,
+                             rng=np.random.default_rng(seed))
+
+
+def _principal_vectors(W) -> np.ndarray:
+    """The principal eigenvector of each W_k, scaled to its eigenvalue's square root, shape (K, Q)."""
+    lam, vecs = np.linalg.eigh(W)
+    return vecs[:, :, -1] * np.sqrt(np.maximum(lam[:, -1], 0.0))[:, None]
+
+
+def equal_split(scenario: Scenario, q, psi: int, *, reference: Beams | None = None, seed: int = 0) -> Beams:
+    """The optimised DL directions with ``P_max / K`` each, R = 0 (the literal reading of "equal power").
 
     ``reference`` holds the optimised beams (default ``optimize_beamforming(..., "fast")``);
-    no dedicated sensing beams; the closed-form receivers for those beams.  Isolates the
-    value of power optimisation.  ``seed`` is unused (one signature for every baseline).
+    the closed-form receivers for those beams.  It keeps the directions that were chosen
+    for the optimised powers, so it misses the DL floor wherever the optimum holds a UE at
+    its floor with more than ``P_max / K`` (290 of the 400 cells of the default scenario
+    with psi = 0).  ``seed`` is unused (one signature for every baseline).
     """
     p = scenario.params
     ch = channels(scenario, q)
@@ -28,8 +51,8 @@ def equal_power(scenario: Scenario, q, psi: int, *, reference: Beams | None = No
         from . import optimize_beamforming  # the registry lives in the package
 
         reference = optimize_beamforming(scenario, q, psi, "fast", allow_infeasible=True).beams
-    lam, vecs = np.linalg.eigh(reference.W)
-    w = vecs[:, :, -1] * np.sqrt(p.pmax_w / p.K)
+    w = _principal_vectors(reference.W)
+    w = w / np.linalg.norm(w, axis=1, keepdims=True) * np.sqrt(p.pmax_w / p.K)
     S = np.einsum("ka,kb->ab", w, w.conj())
     v = ul_combiners(p, ch, S, psi)
     u = sensing_combiners(p, ch, S, np.zeros((p.J, p.Q, p.Q)), 1)
@@ -62,6 +85,7 @@ def random_beams(scenario: Scenario, q, psi: int, *, reference: Beams | None = N
 BASELINES: dict = {
     "equal_power": equal_power,
     "random": random_beams,
+    "equal_split": equal_split,
 }
 
 
@@ -70,8 +94,9 @@ def baseline_beamforming(scenario: Scenario, q, psi: int, kind: str, *, referenc
     """The benchmark beamformers of Fig. 8, evaluated by the model (never raises on infeasibility: check ``.feasible``).
 
     ``kind`` names an entry of ``aisac_teach.beamforming.BASELINES``: ``"equal_power"``
-    (``baselines.equal_power``: the optimised directions, power split equally) or
-    ``"random"`` (``baselines.random_beams``), or one you registered.  ``reference`` (optimised beams) and ``seed`` are passed on.
+    (``baselines.equal_power``: ``P_max / K`` each, directions optimised under the floors),
+    ``"random"`` (``baselines.random_beams``), ``"equal_split"`` (``baselines.equal_split``:
+    the optimised directions with ``P_max / K`` each), or one you registered.  ``reference`` (optimised beams) and ``seed`` are passed on.
     """
     psi = _check_psi(psi)
     if not isinstance(kind, str) or kind not in BASELINES:

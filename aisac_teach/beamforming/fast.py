@@ -27,7 +27,9 @@ The same problem as the paper's Alg. 4, computed differently:
   ``ul_qos='echo'``), phase 1 (:mod:`aisac_teach.beamforming.feasibility`) first tests
   what can be certified (least DL power > P_max, the MVDR UL combiners below the floor,
   the sensing bound), then restores feasibility by a convex-concave sequence of phase-1
-  SOCPs, and the constrained QT ascent climbs from the point it finds.  An infeasible
+  SOCPs, and the constrained QT ascent climbs from the point it finds, and from the
+  equal-power beams when they meet every QoS (their power is spread over all directions,
+  so they often sense with room to spare where the DL optimum does not).  An infeasible
   slot says whether that is proven (``MethodOutput.certified_infeasible``) or only
   "not found" (``MethodOutput.certificate`` says why);
 * every step is accepted only if the true objective does not decrease and all
@@ -53,7 +55,8 @@ RECOVERY = "none needed: beams are optimised as vectors"
 
 def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: int = 24, polish_iter: int = 40,
                fallback_iter: int = 60, tol: float = 1e-7, socp_tol: float = 1e-5,
-               constrained_iter: int = 20, warm_start=None, n_polish: int = 6, dark: bool = True) -> MethodOutput:
+               constrained_iter: int = 20, warm_start=None, n_polish: int = 6, dark: bool = True,
+               equal_start: bool = True) -> MethodOutput:
     """The fast optimiser: dual-uplink search, closed-form receivers, echo-aware polish, SOCP fallback.
 
     1. :func:`aisac_teach.beamforming.dual.search_dual` finds the best DL beams of the
@@ -67,7 +70,11 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
     3. If no candidate meets every QoS, phase 1
        (:func:`aisac_teach.beamforming.feasibility.phase_one`, from the best dual-search
        beams and from the least-power point) finds a feasible point and the constrained
-       ascent (SOCP steps) climbs from it, or certifies that none exists.
+       ascent (SOCP steps) climbs from it, or certifies that none exists; with
+       ``equal_start`` the equal-power beams of :mod:`aisac_teach.beamforming.equal_power`
+       (directions under the DL floors, ``P_max / K`` each), when they meet every QoS, start a
+       second constrained ascent (at 6 of 400 radar psi = 1 cells of four quick drops it ends
+       1.4-31 % higher than the ascent from phase 1; it also finds feasible points phase 1 missed).
     4. With ``ul_qos="echo"`` (``dark=True``), when no candidate met the QoS or a polish stopped
        at a constraint: the starts of :func:`aisac_teach.beamforming.dark.dark_starts` (the DL
        optimum with chosen sensing directions kept dark) are polished too, and the best
@@ -95,14 +102,15 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
     # psi = 1 polishes several candidates, and which ones depends on the active-set exchange's
     # optimum being converged: 8 iterations of it lost 2.2-2.7 % at 2 of 400 default psi = 1 cells
     found = search_dual(prob, rng, n_explore, n_local, warm_start=warm_start, flip_iter=15 if prob.psi else 8)
-    best, best_hist, seen, dual_powers = None, [], [], None
+    best, best_obj, best_hist, seen, dual_powers = None, None, [], [], None
     any_blocked = False
 
     def polish(x):
         """The psi = 1 ascent from x: ``(x, history, whether a constraint stopped a closed-form step)``."""
-        hist = [prob.state(x).objective_nats]
+        st = prob.state(x)
+        hist = [st.objective_nats]
         blocked = False
-        if prob.psi and prob.state(x).feasible:
+        if prob.psi and st.feasible:
             log.blocked = False
             x, hist = ascend(prob, x, log, polish_iter, tol, allow_socp=False)
             blocked = log.blocked
@@ -122,9 +130,10 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
         x.w, x.r = w, np.zeros_like(base.r)
         x, hist, blocked = polish(update_receivers(prob, x))
         any_blocked |= blocked
-        if _better(prob, x, best):
-            best, best_hist, dual_powers = x, hist, _simplex(t_dual)
-    dark_best, dark_hist = None, []
+        ok, obj = _better(prob, x, best_obj)
+        if ok:
+            best, best_obj, best_hist, dual_powers = x, obj, hist, _simplex(t_dual)
+    dark_best, dark_obj, dark_hist = None, None, []
     if dark and prob.echo_qos and (best is None or any_blocked):
         # the echo QoS: DL-optimal beams with chosen sensing directions kept dark (dark.py); kept
         # beside the phase-1 ascent below, which finds other (sometimes better) basins
@@ -132,8 +141,9 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
 
         for x in dark_starts(prob, rng):
             x, hist, _ = polish(x)
-            if _better(prob, x, dark_best):
-                dark_best, dark_hist = x, hist
+            ok, obj = _better(prob, x, dark_obj)
+            if ok:
+                dark_best, dark_obj, dark_hist = x, obj, hist
     if dual_powers is None and found:  # no feasible candidate: still the DL optimum's dual powers
         dual_powers = _simplex(found[0][2])
     closest = None
@@ -156,7 +166,18 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
         x0, ok = phase_one(prob, log, start=start)
         if ok:
             best, best_hist = ascend(prob, x0, log, fallback_iter, tol, allow_socp=True, socp_tol=socp_tol)
-        else:
+            best_obj = best_hist[-1]  # the objective of the point ascend returns
+        eq = _equal_power_start(prob) if equal_start and not log.certified else None
+        if eq is not None:
+            # phase 1 stops at the boundary of the floors it restores; the equal split along
+            # directions chosen under the DL floors is often far inside the sensing floor (P1a)
+            # when the DL optimum under-senses: a second start, sometimes a better basin
+            log.notes.append("the equal-power beams (directions under the DL floors) meet every QoS: a second start")
+            x, hist = ascend(prob, eq, log, fallback_iter, tol, allow_socp=True, socp_tol=socp_tol)
+            better, obj = _better(prob, x, best_obj)
+            if better:
+                best, best_obj, best_hist, ok = x, obj, hist, True
+        if not ok:
             closest = x0
             if closest is None and found:
                 closest = base.copy()
@@ -164,17 +185,39 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
                 closest = update_receivers(prob, closest)
             elif closest is None:
                 closest = base
-    if dark_best is not None and (best is None or _better(prob, dark_best, best)):
+    if dark_best is not None and (best is None or dark_obj > best_obj):  # dark_best is feasible
         best, best_hist, closest = dark_best, dark_hist, None
     log.wall_time_s = time.perf_counter() - t0
     return MethodOutput(x=best, history_nats=best_hist, log=log, closest=closest, recovery=RECOVERY,
                         dual_powers=dual_powers, **certification(prob, log, best))
 
 
-def _better(prob: SlotProblem, x, incumbent) -> bool:
-    """Whether x meets every constraint and beats ``incumbent`` (None: any feasible x does)."""
+def _equal_power_start(prob: SlotProblem):
+    """The equal-power beams of :mod:`aisac_teach.beamforming.equal_power` as a start, if they meet every QoS, else None."""
+    from .equal_power import equal_power_directions
+
+    for u in equal_power_directions(prob)[:4]:
+        if np.min(equal_split_ratio(prob, u)) < 1.0 - 1e-7:
+            break  # the rest rank below: none meets (12b)
+        x = initial_beams(prob, "mrt")
+        x.w, x.r = u / np.sqrt(prob.K), np.zeros_like(x.r)
+        x = update_receivers(prob, x)
+        if prob.state(x).feasible:
+            return x
+    return None
+
+
+def equal_split_ratio(prob: SlotProblem, u):
+    """DL SINR over its floor of each UE for the equal split along unit directions u (K, Q)."""
+    from .equal_power import equal_split_sinr
+
+    return equal_split_sinr(prob, u) / prob.gamma_dl
+
+
+def _better(prob: SlotProblem, x, incumbent_obj):
+    """Whether x meets every constraint and beats the incumbent's objective (None: any feasible x does), and x's objective."""
     st = prob.state(x)
-    return st.feasible and (incumbent is None or st.objective_nats > prob.state(incumbent).objective_nats)
+    return st.feasible and (incumbent_obj is None or st.objective_nats > incumbent_obj), st.objective_nats
 
 
 def _simplex(t):

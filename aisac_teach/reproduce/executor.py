@@ -33,7 +33,8 @@ def _qos_rate(result) -> float:
 def equal_power_rate(scenario, q, psi, method="fast") -> float:
     """The paper's equal-power benchmark of the same problem: -inf where it misses a QoS floor.
 
-    Powers fixed at P_max / K along the optimised directions (:func:`aisac_teach.baseline_beamforming`);
+    Powers fixed at P_max / K, directions optimised under the floors, the optimised beams'
+    directions among the candidates (:func:`aisac_teach.baseline_beamforming`, ``"equal_power"``);
     a slot whose equal-power beams miss a floor of (P1a)-(P1c) is infeasible for that problem, so
     the trajectory search must avoid the cell, as it avoids cells the optimised beams cannot serve.
     """
@@ -161,8 +162,8 @@ class Executor:
 def _optimised_and_equal_power(scenario, q, psi, method):
     """The optimised and the equal-power rate of one cell from one Alg. 4 run.
 
-    The equal-power beams take the optimised directions, so running the
-    optimisation twice would only repeat the same deterministic computation.
+    The equal-power search takes the optimised directions as one of its candidates, so
+    running the optimisation twice would only repeat the same deterministic computation.
     """
     try:
         ref = optimize_beamforming(scenario, np.asarray(q, float), psi, method=method, allow_infeasible=True)

@@ -25,9 +25,9 @@ How each figure is computed (ranges the paper does not print are our choice):
 * Fig. 8 -- vs the antenna number Q (``antennas``) for optimised, equal-power
   and random beamforming (:func:`aisac_teach.baseline_beamforming`), psi = 0
   and 1.  Equal power is the paper's power-allocation benchmark of the *same*
-  problem: powers fixed at P_max / K along the optimised directions, and a cell
-  where those beams miss a QoS floor is infeasible for the trajectory search
-  (:func:`equal_power_rate`).  Random beams are the paper's random
+  problem: powers fixed at P_max / K, R = 0, the directions optimised under the QoS
+  floors (:mod:`aisac_teach.beamforming.equal_power`), and a cell where no such
+  beams meet a floor is infeasible for the trajectory search (:func:`equal_power_rate`).  Random beams are the paper's random
   beamforming: scored by their throughput over the optimised beams' cells, their
   QoS misses counted per trajectory (``qos_miss`` in the rows: the share of the
   path's slots whose random beams miss a floor, :func:`random_qos_rate`).

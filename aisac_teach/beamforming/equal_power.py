@@ -292,6 +292,11 @@ def equal_power_directions(prob: SlotProblem, *, reference_w=None, rng=None, n_r
         Unit directions, candidates meeting every DL floor first (by DL rate, best
         first), then the rest by their worst floor ratio.
     """
+    return _search(prob, reference_w, rng, n_random, n_local, n_rescue, maxiter, 0)[0]
+
+
+def _search(prob, reference_w=None, rng=None, n_random=3000, n_local=8, n_rescue=6, maxiter=60, n_spread=0):
+    """:func:`equal_power_directions`, and up to ``n_spread`` explored points meeting (12b) spread over their DL ranking."""
     rng = np.random.default_rng(0) if rng is None else rng
     G = _gram(prob)  # real for the vertical ULA: half the arithmetic
     T = _starts(prob, rng, n_random)
@@ -315,7 +320,12 @@ def equal_power_directions(prob: SlotProblem, *, reference_w=None, rng=None, n_r
     v = _dl_value(prob, s)
     ok = r >= 1.0 - 1e-7  # evaluate() accepts 1e-6 (FEASIBILITY_RTOL)
     ranked = sorted(range(len(C)), key=lambda i: (not ok[i], -v[i] if ok[i] else -r[i]))
-    return [C[i] for i in ranked]
+    spread = []
+    feasible = np.argsort(-value)[: int(np.isfinite(value).sum())]
+    if n_spread and feasible.size:
+        pick = feasible[np.unique(np.linspace(0, feasible.size - 1, min(n_spread, feasible.size)).astype(int))]
+        spread = list(_directions(prob, T[pick]))
+    return [C[i] for i in ranked], spread
 
 
 def _beams(params: SystemParams, ch: Channels, u, psi: int) -> Beams:
@@ -328,21 +338,29 @@ def _beams(params: SystemParams, ch: Channels, u, psi: int) -> Beams:
 
 
 def equal_power_beams(params: SystemParams, ch: Channels, psi: int, *, reference_w=None, rng=None,
-                      n_check: int = 4) -> Beams:
+                      n_check: int = 4, n_spread: int = 48) -> Beams:
     """Equal-power beams of one slot: ``P_max / K`` per UE, R = 0, directions optimised under the floors.
 
     The first of the first ``n_check`` candidates of :func:`equal_power_directions` (best DL
     rate first) whose beams, with their closed-form receivers, meet every QoS floor of
-    (P1a)-(P1c) as :func:`aisac_teach.evaluate` checks them (with psi = 1 the echo and the
-    sensing SINRs depend on the DL beams; with psi = 0 the UL does not, and the first
-    candidate meeting (12b) is the answer); when none does, the first candidate (the slot
-    is then infeasible for the benchmark: not found, not certified).  ``reference_w``: any
-    beams (K, Q) whose directions join the candidates (only their directions are used).
+    (P1a)-(P1c) as :func:`aisac_teach.evaluate` checks them (with psi = 0 the UL does not
+    depend on the DL beams, and the first candidate meeting (12b) is the answer).  With
+    psi = 1, when none of them does (the sensing QoS (P1a) or the echo QoS, which the DL
+    ranking ignores), the best by throughput of ``n_spread`` explored points spread over the
+    DL ranking that meet every floor; when none does either, the first candidate (the slot is
+    then infeasible for the benchmark: not found, not certified).  ``reference_w``: any beams
+    (K, Q) whose directions join the candidates (only their directions are used).
     """
     prob = SlotProblem(params, ch, psi)
-    cands = equal_power_directions(prob, reference_w=reference_w, rng=rng)
+    cands, spread = _search(prob, reference_w, rng, n_spread=n_spread if psi else 0)
     for u in cands[:n_check]:
         beams = _beams(params, ch, u, psi)
         if evaluate_channels(params, ch, beams, psi).feasible:
             return beams
-    return _beams(params, ch, cands[0], psi)
+    best, best_value = None, -np.inf
+    for u in spread:
+        beams = _beams(params, ch, u, psi)
+        m = evaluate_channels(params, ch, beams, psi)
+        if m.feasible and m.throughput > best_value:
+            best, best_value = beams, float(m.throughput)
+    return best if best is not None else _beams(params, ch, cands[0], psi)

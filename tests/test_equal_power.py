@@ -130,3 +130,19 @@ def test_fast_starts_from_the_equal_power_beams_when_the_dl_optimum_under_senses
     without = at.optimize_beamforming(sc, q, 1, "fast", equal_start=False)
     assert res.throughput >= eq.throughput * (1 - 1e-9) > without.throughput
     assert at.evaluate(sc, q, res.beams, 1).feasible
+
+
+def test_with_psi_1_explored_points_that_sense_rescue_a_slot_whose_top_candidates_do_not(quick_params):
+    # radar sensing: the DL ranking ignores (P1a); its top candidates under-sense at these
+    # cells, and points spread over the ranking meet every floor
+    from aisac_teach.metrics import evaluate_channels
+
+    p = dataclasses.replace(quick_params, sensing_model="radar", ul_qos="clean")
+    sc = at.Scenario.paper(seed=0, params=p)
+    for cell in ((3, 0), (6, 6)):
+        q = sc.position_of(*cell)
+        ch = at.channels(sc, q)
+        top_only = evaluate_channels(p, ch, EP.equal_power_beams(p, ch, 1, n_spread=0), 1)
+        assert not top_only.feasible and top_only.violations[0].startswith("(P1a)")
+        rescued = evaluate_channels(p, ch, EP.equal_power_beams(p, ch, 1), 1)
+        assert rescued.feasible and np.all(rescued.sinr_sens >= p.sinr_sens_min * (1 - 1e-6))

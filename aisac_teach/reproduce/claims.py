@@ -210,9 +210,9 @@ def claim_beamforming_order(figs):
             ok = None if a is None or b is None else (a and b)
             checks.append((f"Q={x} {s} {sc}", ok, {"optimised": _r(vo), "equal_power": _r(ve), "random": _r(vr)}))
     return _result("C7", "fig8", checks,
-                   "the optimised beams come from a local method (fast: multi-start local search) and the trajectories "
-                   "from heuristics: the equal-power beams (directions optimised under the floors) can serve cells the "
-                   "optimised search misses and end up on a better path; random beams are scored without QoS (qos_miss)")
+                   "the trajectories come from heuristics: a greedy walk (OptT2) on the equal-power map can end on a "
+                   "better path than on the optimised map (the trap of C1); the beams come from a local method (fast); "
+                   "random beams are scored without QoS (qos_miss)")
 
 
 def claim_gap_grows_with_Q(figs):

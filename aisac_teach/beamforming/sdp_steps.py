@@ -65,12 +65,12 @@ def _solve(problem: cp.Problem, log: Log, name: str) -> bool:
 
 def _solve_quiet(problem: cp.Problem, log: Log, name: str) -> bool:
     try:
-        problem.solve(solver=cp.CLARABEL, **CLARABEL_SETTINGS)
+        problem.solve(solver=cp.CLARABEL, warm_start=False, **CLARABEL_SETTINGS)  # no history: see socp.py
     except cp.error.SolverError as exc:
         log.retries += 1
         log.notes.append(f"{name}: Clarabel failed ({str(exc)[:60]}); retried with SCS")
         try:
-            problem.solve(solver=cp.SCS, eps=1e-6, max_iters=4000)
+            problem.solve(solver=cp.SCS, eps=1e-6, max_iters=4000, warm_start=False)
         except cp.error.SolverError:
             log.statuses.append(f"{name}:solver_error")
             return False

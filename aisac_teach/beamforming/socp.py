@@ -141,7 +141,10 @@ class WStepSOCP:
         try:
             with warnings.catch_warnings():  # the status is recorded instead ("optimal_inaccurate")
                 warnings.simplefilter("ignore", UserWarning)
-                self.problem.solve(solver=cp.CLARABEL)
+                # no warm start: cvxpy would update the previous Clarabel solver in place, and the
+                # answer would then depend on which slot this process solved before (rate maps
+                # differed between runs and job counts by up to 0.1 % under the radar model)
+                self.problem.solve(solver=cp.CLARABEL, warm_start=False)
             status = self.problem.status
         except cp.error.SolverError as exc:  # e.g. Clarabel InsufficientProgress
             status = f"solver_error: {exc}"[:80]

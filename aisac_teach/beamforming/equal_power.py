@@ -32,8 +32,9 @@ With psi = 1 the candidates are ranked by their DL rates and the model decides: 
 order, the first whose beams, with their closed-form receivers, meet every floor of
 (P1a)-(P1c) wins.  When none does, the slot is infeasible for this benchmark ("not
 found", not certified).  The directions serve the UEs only, so under the radar sensing
-model the equal split rarely meets (P1a) (14 of 400 cells of four quick drops, against
-365 for ``"fast"``, which steers power to the sensing locations).
+model the equal split often misses (P1a) where ``"fast"``, which steers power to the
+sensing locations, meets it (the chapter "Does the paper's conclusion hold?" counts the
+equal-power trajectories of Fig. 8 under both models).
 """
 
 from __future__ import annotations

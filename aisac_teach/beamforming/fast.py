@@ -73,8 +73,8 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
        ascent (SOCP steps) climbs from it, or certifies that none exists; with
        ``equal_start`` the equal-power beams of :mod:`aisac_teach.beamforming.equal_power`
        (directions under the DL floors, ``P_max / K`` each), when they meet every QoS, start a
-       second constrained ascent (at 6 of 400 radar psi = 1 cells of four quick drops it ends
-       1.4-31 % higher than the ascent from phase 1; it also finds feasible points phase 1 missed).
+       second constrained ascent (under the radar model it ends well above the ascent from
+       phase 1 at some cells: ``tests/test_equal_power.py`` pins one).
     4. With ``ul_qos="echo"`` (``dark=True``), when no candidate met the QoS or a polish stopped
        at a constraint: the starts of :func:`aisac_teach.beamforming.dark.dark_starts` (the DL
        optimum with chosen sensing directions kept dark) are polished too, and the best

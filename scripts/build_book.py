@@ -20,13 +20,11 @@ import sys
 import jupyter_book.cli.main as jb_cli
 import jupyter_book.sphinx as jb_sphinx
 
+from _args import pop_jobs  # scripts/ is sys.path[0] when a script runs
+
 
 def main(argv: list[str]) -> None:
-    jobs = min(os.cpu_count() or 1, 4)
-    if argv[:1] == ["--jobs"]:
-        if len(argv) < 2 or not argv[1].isdigit() or int(argv[1]) < 1:
-            sys.exit("build_book.py: --jobs needs a positive integer")
-        jobs, argv = int(argv[1]), argv[2:]
+    jobs, argv = pop_jobs(argv, min(os.cpu_count() or 1, 4), "build_book.py")
     build_sphinx = jb_sphinx.build_sphinx
     called = []
 

@@ -16,6 +16,8 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 import nbformat
 from nbclient import NotebookClient
 
+from _args import pop_jobs  # scripts/ is sys.path[0] when a script runs
+
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 
@@ -33,11 +35,7 @@ def execute(path: str) -> float:
 
 
 def main(argv: list[str]) -> int:
-    jobs = 1
-    if argv[:1] == ["--jobs"]:
-        if len(argv) < 2 or not argv[1].isdigit() or int(argv[1]) < 1:
-            sys.exit("run_notebooks.py: --jobs needs a positive integer")
-        jobs, argv = int(argv[1]), argv[2:]
+    jobs, argv = pop_jobs(argv, 1, "run_notebooks.py")
     paths = argv or sorted(glob.glob(os.path.join(os.path.dirname(__file__), "..", "book", "*.ipynb")))
     missing = [p for p in paths if not os.path.isfile(p)]
     if missing:

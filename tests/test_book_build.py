@@ -11,6 +11,8 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def _load(path: Path, name: str):
+    if str(path.parent) not in sys.path:  # a script imports its sibling helpers (scripts/_args.py)
+        sys.path.insert(0, str(path.parent))
     spec = importlib.util.spec_from_file_location(name, path)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
@@ -56,3 +58,13 @@ def test_build_book_passes_jobs_to_build_sphinx(monkeypatch):
     assert jb_sphinx.build_sphinx is fake_build_sphinx  # restored afterwards
     with pytest.raises(SystemExit, match="positive integer"):
         mod.main(["--jobs", "zero", "."])
+
+
+def test_run_notebooks_rejects_a_bad_job_count_and_a_missing_chapter():
+    pytest.importorskip("nbclient")
+    mod = _load(ROOT / "scripts" / "run_notebooks.py", "run_notebooks_for_test")
+    for bad in (["--jobs"], ["--jobs", "0"], ["--jobs", "-2", "book/intro.md"]):
+        with pytest.raises(SystemExit, match="positive integer"):
+            mod.main(bad)
+    with pytest.raises(SystemExit, match="no such notebook"):
+        mod.main(["--jobs", "2", "book/no_such_chapter.ipynb"])

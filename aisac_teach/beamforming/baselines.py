@@ -10,8 +10,7 @@ from ..channels import channels
 from ..geometry import Scenario
 from ..metrics import Beams, evaluate_channels
 from ..params import _check_psi
-from .equal_power import equal_power_beams
-from .receivers import sensing_combiners, ul_combiners
+from .equal_power import _beams as split_beams, equal_power_beams
 from .result import BeamformingResult
 
 __all__ = ["BASELINES", "baseline_beamforming", "equal_power", "equal_split", "random_beams"]
@@ -52,11 +51,7 @@ def equal_split(scenario: Scenario, q, psi: int, *, reference: Beams | None = No
 
         reference = optimize_beamforming(scenario, q, psi, "fast", allow_infeasible=True).beams
     w = _principal_vectors(reference.W)
-    w = w / np.linalg.norm(w, axis=1, keepdims=True) * np.sqrt(p.pmax_w / p.K)
-    S = np.einsum("ka,kb->ab", w, w.conj())
-    v = ul_combiners(p, ch, S, psi)
-    u = sensing_combiners(p, ch, S, np.zeros((p.J, p.Q, p.Q)), 1)
-    return Beams.from_vectors(w, v, np.zeros((p.J, p.Q)), u)
+    return split_beams(p, ch, w / np.linalg.norm(w, axis=1, keepdims=True), psi)
 
 
 def random_beams(scenario: Scenario, q, psi: int, *, reference: Beams | None = None, seed: int = 0) -> Beams:

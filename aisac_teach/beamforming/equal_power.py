@@ -102,11 +102,6 @@ def _split_terms(G, t, jacobian: bool = False):
     return sinr, dsinr
 
 
-def _split_sinr_gram(G, t) -> np.ndarray:
-    """The SINRs of :func:`_split_terms` alone."""
-    return _split_terms(G, t)
-
-
 _ALPHAS = np.array([1.0, 0.5, 0.25, 0.1, 0.03, 0.01])
 
 
@@ -241,7 +236,7 @@ class _Batched:
         if self._t is None or not np.array_equal(t, self._t):
             K, eps = self.prob.K, self.eps
             pts = t[None, :] + np.vstack([np.zeros(K), eps * np.eye(K)])
-            sinr = _split_sinr_gram(self.G, pts)  # (K + 1, K)
+            sinr = _split_terms(self.G, pts)  # (K + 1, K)
             f = -_dl_value(self.prob, sinr)
             c = sinr / self.prob.gamma_dl - 1.0
             self._t = t.copy()
@@ -301,7 +296,7 @@ def _search(prob, reference_w=None, rng=None, n_random=3000, n_local=8, n_rescue
     rng = np.random.default_rng(0) if rng is None else rng
     G = _gram(prob)  # real for the vertical ULA: half the arithmetic
     T = _starts(prob, rng, n_random)
-    sinr = _split_sinr_gram(G, T)
+    sinr = _split_terms(G, T)
     ratio = np.min(sinr / prob.gamma_dl, axis=1)
     value = np.where(ratio > 1.0, _dl_value(prob, sinr), -np.inf)  # strictly inside: barrier starts
     # advance the best strictly feasible explored points, or rescue the least infeasible ones

@@ -32,6 +32,11 @@ The same problem as the paper's Alg. 4, computed differently:
   so they often sense with room to spare where the DL optimum does not).  An infeasible
   slot says whether that is proven (``MethodOutput.certified_infeasible``) or only
   "not found" (``MethodOutput.certificate`` says why);
+* with psi = 1 the best point then alternates with the power step
+  (:mod:`aisac_teach.beamforming.powers`): the best K + J beam powers for its directions and
+  receivers, where the QT ascent creeps (its surrogate is SINR times more curved than the rate
+  along a beam's amplitude); at a radar-model cell where four DL floors, the budget and (P1a)
+  bind, 48.06 -> 49.38 nats, where SLSQP on all beams reaches 50.25 (``benchmarks/audit_fast.py``);
 * every step is accepted only if the true objective does not decrease and all
   constraints still hold, so the objective is monotone.
 """
@@ -45,6 +50,7 @@ import numpy as np
 from .problem import SlotProblem
 from .result import MethodOutput, certification
 from .feasibility import phase_one
+from .powers import power_step
 from .steps import Log, ascend, initial_beams, update_receivers
 
 __all__ = ["solve_fast"]
@@ -56,7 +62,7 @@ RECOVERY = "none needed: beams are optimised as vectors"
 def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: int = 24, polish_iter: int = 40,
                fallback_iter: int = 60, tol: float = 1e-7, socp_tol: float = 1e-5,
                constrained_iter: int = 20, warm_start=None, n_polish: int = 6, dark: bool = True,
-               equal_start: bool = True) -> MethodOutput:
+               equal_start: bool = True, power_rounds: int = 3) -> MethodOutput:
     """The fast optimiser: dual-uplink search, closed-form receivers, echo-aware polish, SOCP fallback.
 
     1. :func:`aisac_teach.beamforming.dual.search_dual` finds the best DL beams of the
@@ -80,6 +86,9 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
        optimum with chosen sensing directions kept dark) are polished too, and the best
        feasible point of steps 2-4 is returned (at 3 of 8 echo slots of the benchmark 12-17 %
        above step 3 alone, never below it).
+
+    5. With psi = 1, up to ``power_rounds`` (3) rounds of the power step and the constrained
+       ascent from the best point (:func:`_power_rounds`), each kept only if it gains.
 
     ``rng`` (a ``numpy.random.Generator``; default ``default_rng(0)``) draws the
     dual search's random starts.  ``warm_start`` (opt-in): dual powers (K,) or (n, K), e.g.
@@ -187,6 +196,8 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
                 closest = base
     if dark_best is not None and (best is None or dark_obj > best_obj):  # dark_best is feasible
         best, best_hist, closest = dark_best, dark_hist, None
+    if prob.psi and best is not None and power_rounds:
+        best, best_hist = _power_rounds(prob, best, best_hist, log, power_rounds, constrained_iter, tol, socp_tol)
     log.wall_time_s = time.perf_counter() - t0
     return MethodOutput(x=best, history_nats=best_hist, log=log, closest=closest, recovery=RECOVERY,
                         dual_powers=dual_powers, **certification(prob, log, best))
@@ -194,10 +205,10 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
 
 def _equal_power_start(prob: SlotProblem):
     """The equal-power beams of :mod:`aisac_teach.beamforming.equal_power` as a start, if they meet every QoS, else None."""
-    from .equal_power import equal_power_directions
+    from .equal_power import equal_power_directions, equal_split_sinr
 
     for u in equal_power_directions(prob)[:4]:
-        if np.min(equal_split_ratio(prob, u)) < 1.0 - 1e-7:
+        if np.min(equal_split_sinr(prob, u) / prob.gamma_dl) < 1.0 - 1e-7:
             break  # the rest rank below: none meets (12b)
         x = initial_beams(prob, "mrt")
         x.w, x.r = u / np.sqrt(prob.K), np.zeros_like(x.r)
@@ -207,11 +218,25 @@ def _equal_power_start(prob: SlotProblem):
     return None
 
 
-def equal_split_ratio(prob: SlotProblem, u):
-    """DL SINR over its floor of each UE for the equal split along unit directions u (K, Q)."""
-    from .equal_power import equal_split_sinr
+def _power_rounds(prob: SlotProblem, x, hist, log, rounds, max_iter, tol, socp_tol):
+    """Alternate the power step (:mod:`aisac_teach.beamforming.powers`) and the constrained QT ascent from x.
 
-    return equal_split_sinr(prob, u) / prob.gamma_dl
+    The QT ascent creeps along the beams' amplitudes where the SINRs are high (its surrogate is
+    SINR times more curved there than the rate): with the directions fixed, the best powers are a
+    (K + J)-dimensional problem under linear constraints, solved in milliseconds, after which the
+    ascent goes on with the new amplitudes.  Each round is kept only if it gains.
+    """
+    for _ in range(rounds):
+        y = power_step(prob, x)
+        if y is None:
+            break
+        log.power_steps += 1
+        y, more = ascend(prob, update_receivers(prob, y), log, max_iter, tol, allow_socp=True, socp_tol=socp_tol)
+        gained = more[-1] - hist[-1] > tol * max(abs(hist[-1]), 1.0)
+        x, hist = y, hist + more
+        if not gained:
+            break
+    return x, hist
 
 
 def _better(prob: SlotProblem, x, incumbent_obj):

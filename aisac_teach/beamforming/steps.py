@@ -56,6 +56,7 @@ class Log:
         self.solver_time_s = 0.0
         self.socp_solves = 0
         self.closed_form_steps = 0
+        self.power_steps = 0  # accepted power steps (fast.py, powers.py)
         self.notes: list[str] = []
         self.blocked = False  # the last closed-form ascent stopped at (P1a) or the echo QoS
         # set by phase 1 when it returns no feasible point: True = proven infeasible, False = not found

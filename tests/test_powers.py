@@ -24,11 +24,16 @@ def beams_with_sensing(prob, share=0.2):
     return update_receivers(prob, x)
 
 
-@pytest.mark.parametrize("ul_qos", ["clean", "echo"])
-def test_value_differences_and_gradient_match_the_slot_model(ul_qos):
-    _, _, prob = slot(ul_qos=ul_qos)
+@pytest.fixture(params=["clean", "echo"])
+def power_model(request):
+    """A radar-model psi = 1 slot with either UL QoS reading, RZF beams with a fifth of the power sensing."""
+    _, _, prob = slot(ul_qos=request.param)
     x = beams_with_sensing(prob)
-    model = _PowerModel(prob, x)
+    return prob, x, _PowerModel(prob, x)
+
+
+def test_value_differences_and_gradient_match_the_slot_model(power_model):
+    prob, x, model = power_model
     rng = np.random.default_rng(1)
     p1, p2 = (model.p0 * rng.uniform(0.3, 1.0, model.p0.size) for _ in range(2))
     # the model drops the p-independent terms (the clean UL rates): differences must agree
@@ -42,11 +47,8 @@ def test_value_differences_and_gradient_match_the_slot_model(ul_qos):
     np.testing.assert_allclose(g, num, rtol=1e-5, atol=1e-6 * np.abs(g).max())
 
 
-@pytest.mark.parametrize("ul_qos", ["clean", "echo"])
-def test_each_linear_constraint_has_the_sign_of_its_slack_in_the_slot_model(ul_qos):
-    _, _, prob = slot(ul_qos=ul_qos)
-    x = beams_with_sensing(prob)
-    model = _PowerModel(prob, x)
+def test_each_linear_constraint_has_the_sign_of_its_slack_in_the_slot_model(power_model):
+    prob, x, model = power_model
     rng = np.random.default_rng(2)
     K, J = prob.K, prob.J
     # the rows, in order: (P1b) per UE, (P1d), (P1c) per UE with the echo QoS, (P1a) per location

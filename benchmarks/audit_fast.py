@@ -40,6 +40,11 @@ ROOT = Path(__file__).resolve().parent.parent
 ALTITUDES_M = (60.0, 100.0, 150.0, 200.0, 250.0, 300.0, 350.0)
 
 
+def fmt(v) -> str:
+    """A throughput or ratio with three decimals, or "none"."""
+    return "none" if v is None else f"{v:.3f}"
+
+
 def make_slots(n: int, seed: int) -> list[dict]:
     rng = np.random.default_rng(seed)
     return [{"altitude_m": float(rng.choice(ALTITUDES_M)), "ue_seed": int(rng.integers(0, 10_000)),
@@ -150,7 +155,6 @@ def main() -> int:
     for s in make_slots(a.slots, a.seed):
         r = audit(s, a.rounds, tuple(a.starts.split(",")))
         rows.append(r)
-        fmt = lambda v: "none" if v is None else f"{v:.3f}"  # noqa: E731
         print(f"{s['sensing_model']:5s} {s['ul_qos']:5s} h={s['altitude_m']:.0f} cell={s['cell']}: fast {fmt(r['fast'])}, "
               f"SLSQP {fmt(r['slsqp'])} (from {r['slsqp_from']}), ratio {fmt(r['ratio'])}", flush=True)
     ratios = [r["ratio"] for r in rows if r["ratio"] is not None]
@@ -172,9 +176,8 @@ def main() -> int:
              "| sensing_model | ul_qos | altitude m | cell | fast bit/s/Hz | SLSQP bit/s/Hz | from | SLSQP / fast |",
              "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in rows:
-        f = lambda v: "none" if v is None else f"{v:.3f}"  # noqa: E731
         lines.append(f"| {r['sensing_model']} | {r['ul_qos']} | {r['altitude_m']:.0f} | {tuple(r['cell'])} | "
-                     f"{f(r['fast'])} | {f(r['slsqp'])} | {r['slsqp_from'] or '-'} | "
+                     f"{fmt(r['fast'])} | {fmt(r['slsqp'])} | {r['slsqp_from'] or '-'} | "
                      f"{'-' if r['ratio'] is None else format(r['ratio'], '.4f')} |")
     out = Path(a.out)
     out.write_text("\n".join(lines) + "\n")

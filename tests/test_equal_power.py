@@ -121,14 +121,16 @@ def test_a_floor_no_equal_split_can_reach_is_reported_infeasible(quick_params):
 def test_fast_starts_from_the_equal_power_beams_when_the_dl_optimum_under_senses(quick_params):
     # radar sensing, psi = 1: no DL-optimal candidate meets (P1a) here, phase 1 restores it at
     # the floor's boundary, and the constrained ascent from there stops 10 % below the equal split
+    # (the beam polish, beam_rounds, later climbs above it from either start: switched off here)
     p = dataclasses.replace(quick_params, sensing_model="radar")
     sc = at.Scenario.paper(seed=0, params=p)
     q = sc.position_of(6, 3)
     eq = at.baseline_beamforming(sc, q, 1, "equal_power")
     assert eq.feasible
-    res = at.optimize_beamforming(sc, q, 1, "fast")
-    without = at.optimize_beamforming(sc, q, 1, "fast", equal_start=False)
+    res = at.optimize_beamforming(sc, q, 1, "fast", beam_rounds=0)
+    without = at.optimize_beamforming(sc, q, 1, "fast", equal_start=False, beam_rounds=0)
     assert res.throughput >= eq.throughput * (1 - 1e-9) > without.throughput
+    assert at.optimize_beamforming(sc, q, 1, "fast").throughput >= res.throughput
     assert at.evaluate(sc, q, res.beams, 1).feasible
 
 

@@ -62,7 +62,7 @@ RECOVERY = "none needed: beams are optimised as vectors"
 def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: int = 24, polish_iter: int = 40,
                fallback_iter: int = 60, tol: float = 1e-7, socp_tol: float = 1e-5,
                constrained_iter: int = 20, warm_start=None, n_polish: int = 6, dark: bool = True,
-               equal_start: bool = True, power_rounds: int = 3) -> MethodOutput:
+               equal_start: bool = True, power_rounds: int = 3, beam_rounds: int = 2) -> MethodOutput:
     """The fast optimiser: dual-uplink search, closed-form receivers, echo-aware polish, SOCP fallback.
 
     1. :func:`aisac_teach.beamforming.dual.search_dual` finds the best DL beams of the
@@ -198,6 +198,8 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
         best, best_hist, closest = dark_best, dark_hist, None
     if prob.psi and best is not None and power_rounds:
         best, best_hist = _power_rounds(prob, best, best_hist, log, power_rounds, constrained_iter, tol, socp_tol)
+    if prob.psi and best is not None and beam_rounds and _sensing_side_tight(prob, best):
+        best, best_hist = _beam_rounds(prob, best, best_hist, log, beam_rounds, tol)
     log.wall_time_s = time.perf_counter() - t0
     return MethodOutput(x=best, history_nats=best_hist, log=log, closest=closest, recovery=RECOVERY,
                         dual_powers=dual_powers, **certification(prob, log, best))
@@ -224,18 +226,56 @@ def _power_rounds(prob: SlotProblem, x, hist, log, rounds, max_iter, tol, socp_t
     The QT ascent creeps along the beams' amplitudes where the SINRs are high (its surrogate is
     SINR times more curved there than the rate): with the directions fixed, the best powers are a
     (K + J)-dimensional problem under linear constraints, solved in milliseconds, after which the
-    ascent goes on with the new amplitudes.  Each round is kept only if it gains.
+    ascent goes on with the new amplitudes.  A round happens only if the power step gains (the
+    ascent after it is monotone).
     """
     for _ in range(rounds):
         y = power_step(prob, x)
         if y is None:
             break
         log.power_steps += 1
-        y, more = ascend(prob, update_receivers(prob, y), log, max_iter, tol, allow_socp=True, socp_tol=socp_tol)
-        gained = more[-1] - hist[-1] > tol * max(abs(hist[-1]), 1.0)
-        x, hist = y, hist + more
-        if not gained:
+        x, more = ascend(prob, update_receivers(prob, y), log, max_iter, tol, allow_socp=True, socp_tol=socp_tol)
+        hist = hist + more
+    return x, hist
+
+
+#: The beam polish runs when (P1a), or the echo QoS of ``ul_qos="echo"``, is within this relative slack
+#: (SINR below twice its floor): on 60 random psi = 1 slots every gain of the polish above 0.5 % was at
+#: such a point (slack <= 0.35), and with the printed sensing channel and ``ul_qos="clean"`` (the
+#: sensing SINR ~1e7 times its floor) it gained nothing at 16 of 16.
+_TIGHT_SLACK = 1.0
+
+
+def _sensing_side_tight(prob: SlotProblem, x) -> bool:
+    """Whether a constraint that ties the beams to the sensing directions is near binding at x."""
+    slack = prob.state(x).slack
+    K = prob.K
+    tight = slack[-prob.J:].min() < _TIGHT_SLACK  # (P1a)
+    if prob.echo_qos:
+        tight |= slack[K:2 * K].min() < _TIGHT_SLACK  # (P1c) with the echo
+    return bool(tight)
+
+
+def _beam_rounds(prob: SlotProblem, x, hist, log, rounds, tol):
+    """Up to ``rounds`` beam polishes (:mod:`aisac_teach.beamforming.polish`), the receivers reset between them.
+
+    Where (P1a) and DL floors bind together, neither the QT ascent nor the power step turns the
+    directions far enough: SLSQP on all beams (exact gradients) does, 1-10 % higher at 20 of 30
+    radar-model slots (``benchmarks/audit_fast.py``).  Each round is kept only if it gains.
+    """
+    from .polish import beam_polish
+
+    for _ in range(rounds):
+        y = beam_polish(prob, x, tol=tol)
+        if y is None:
             break
+        log.beam_polishes += 1
+        x, hist = y, hist + [prob.state(y).objective_nats]  # feasible and higher (beam_polish checks)
+        y = update_receivers(prob, y)
+        ok, obj = _better(prob, y, hist[-1])
+        if not ok:
+            break  # the closed-form receivers gained nothing: x is a fixed point
+        x, hist = y, hist + [obj]
     return x, hist
 
 

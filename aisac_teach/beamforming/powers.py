@@ -82,8 +82,8 @@ class _PowerModel:
         if prob.psi:
             BW = np.abs(prob.b.conj() @ self.d.T) ** 2  # |b_j^H d_k|^2 (J, K)
             BR = np.abs(prob.b.conj() @ self.e.T) ** 2  # |b_j^H e_l|^2 (J, J)
-            self.m = prob.echo_weights(x.v)  # (K, J)
-            self.E = self.m @ np.hstack([BW, BR])  # echo in UE k's combiner per unit power (K, K + J)
+            m = prob.echo_weights(x.v)  # (K, J)
+            self.E = m @ np.hstack([BW, BR])  # echo in UE k's combiner per unit power (K, K + J)
             if prob.echo_qos:  # (P1c) with the echo: gamma (c_k + E_k p) - s_k <= 0
                 for k in range(K):
                     scale = max(self.s[k], 1e-300)

@@ -57,6 +57,7 @@ class Log:
         self.socp_solves = 0
         self.closed_form_steps = 0
         self.power_steps = 0  # accepted power steps (fast.py, powers.py)
+        self.beam_polishes = 0  # accepted beam polishes (fast.py, polish.py)
         self.notes: list[str] = []
         self.blocked = False  # the last closed-form ascent stopped at (P1a) or the echo QoS
         # set by phase 1 when it returns no feasible point: True = proven infeasible, False = not found

@@ -1,0 +1,101 @@
+"""The beam polish of the fast method: SLSQP on all beams with exact gradients, receivers fixed."""
+
+import numpy as np
+import pytest
+
+import aisac_teach as at
+from aisac_teach.beamforming.fast import solve_fast
+from aisac_teach.beamforming.polish import _BeamModel, beam_polish
+
+from test_powers import beams_with_sensing, slot
+
+
+@pytest.fixture(params=[("radar", "clean"), ("radar", "echo"), ("paper", "echo")])
+def beam_model(request):
+    """A psi = 1 slot under two sensing models and both UL QoS readings, RZF beams with a fifth of the power sensing."""
+    sensing_model, ul_qos = request.param
+    _, _, prob = slot(sensing_model=sensing_model, ul_qos=ul_qos)
+    x = beams_with_sensing(prob)
+    return prob, x, _BeamModel(prob, x)
+
+
+def _state_rows(prob):
+    """Rows of ``SlotState.slack`` in the model's constraint order: (P1b), (P1c) with the echo, (P1d), (P1a)."""
+    K, J = prob.K, prob.J
+    return list(range(K)) + (list(range(K, 2 * K)) if prob.echo_qos else []) + [2 * K] + \
+        list(range(2 * K + 1, 2 * K + 1 + J))
+
+
+def test_objective_and_constraints_equal_the_slot_model(beam_model):
+    prob, x, model = beam_model
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        z = model.pack(x) * rng.uniform(0.5, 1.2) + 0.05 * rng.standard_normal(model.pack(x).size)
+        obj, _, cons, _ = model.evaluate(z)
+        st = prob.state(model.unpack(z))
+        assert obj == pytest.approx(st.objective_nats, rel=1e-12)
+        np.testing.assert_allclose(cons, st.slack[_state_rows(prob)], rtol=1e-7, atol=1e-10)
+
+
+def test_packing_projects_onto_the_channel_span_without_changing_any_sinr(beam_model):
+    prob, x, model = beam_model
+    y = model.unpack(model.pack(x))
+    sx, sy = prob.state(x), prob.state(y)
+    np.testing.assert_allclose(sy.slack[_state_rows(prob)[:-prob.J - 1]], sx.slack[_state_rows(prob)[:-prob.J - 1]],
+                               rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(sy.sinr_sens, sx.sinr_sens, rtol=1e-10)
+    assert sy.power <= sx.power + 1e-12  # only the part no channel sees is dropped
+
+
+def test_gradients_match_central_differences(beam_model):
+    prob, x, model = beam_model
+    z = model.pack(x)
+    _, g, _, jac = model.evaluate(z)
+    rng = np.random.default_rng(4)
+    for _ in range(4):
+        d = rng.standard_normal(z.size)
+        d *= 1e-6 / np.linalg.norm(d)
+        op, _, cp, _ = model.evaluate(z + d)
+        om, _, cm, _ = model.evaluate(z - d)
+        assert (op - om) / 2 == pytest.approx(g @ d, rel=1e-5, abs=1e-12)
+        np.testing.assert_allclose((cp - cm) / 2, jac @ d, rtol=1e-4, atol=1e-9 * np.abs(jac @ d).max())
+
+
+def test_polish_is_feasible_and_higher_or_declines(beam_model):
+    prob, _, _ = beam_model
+    x = solve_fast(prob, beam_rounds=0).x  # the point the polish gets inside fast
+    st = prob.state(x)
+    y = beam_polish(prob, x)
+    if prob.params.sensing_model == "radar":
+        # four DL floors, the budget and (P1a) bind at fast's point there (test_powers.py)
+        assert y is not None
+    if y is not None:
+        sy = prob.state(y)
+        assert sy.feasible and sy.objective_nats > st.objective_nats
+        z = beam_polish(prob, y)
+        assert z is None or prob.state(z).objective_nats > sy.objective_nats
+
+
+def test_psi_zero_is_refused():
+    _, _, prob = slot(psi=0)
+    with pytest.raises(ValueError, match="psi"):
+        beam_polish(prob, beams_with_sensing(prob))
+
+
+@pytest.mark.parametrize("ul_qos, altitude_m, seed, cell, before, after", [
+    # SLSQP on all beams with finite differences (benchmarks/audit_fast.py) reached 52.653 here
+    ("clean", 60.0, 6827, (4, 16), 49.35, 52.6),
+    ("echo", 100.0, 8458, (1, 11), None, None),
+])
+def test_fast_turns_directions_where_sensing_and_dl_floors_bind(ul_qos, altitude_m, seed, cell, before, after):
+    sc, q, prob = slot(ul_qos=ul_qos, altitude_m=altitude_m, seed=seed, cell=cell)
+    old = solve_fast(prob, beam_rounds=0)
+    new = solve_fast(prob)
+    thr_old = at.evaluate(sc, q, prob.to_beams(old.x), 1)
+    thr_new = at.evaluate(sc, q, prob.to_beams(new.x), 1)
+    assert thr_new.feasible and new.log.beam_polishes >= 1
+    if before is None:  # measured: 8 % above fast without the polish
+        assert thr_new.throughput > 1.05 * thr_old.throughput
+    else:
+        assert thr_old.throughput == pytest.approx(before, abs=0.01)
+        assert thr_new.throughput >= after

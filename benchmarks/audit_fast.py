@@ -102,6 +102,8 @@ def slsqp(prob: SlotProblem, x: VectorBeams, max_iter: int = 200) -> VectorBeams
 
 
 START_NAMES = ("fast", "mrt", "mrt+sensing")
+START_TEXT = {"fast": "fast's point", "mrt": "maximum-ratio beams on the users",
+              "mrt+sensing": "maximum-ratio beams with a quarter of the power on sensing beams"}
 
 
 def starts(prob: SlotProblem, fast_x, names=START_NAMES):
@@ -163,9 +165,9 @@ def main() -> int:
     lines = ["# Can a generic NLP solver beat `method=\"fast\"`? (psi = 1)", "",
              f"`python benchmarks/audit_fast.py --slots {a.slots} --seed {a.seed} --rounds {a.rounds} --starts {a.starts}` on "
              f"{platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}. SLSQP on all beams "
-             f"(receivers fixed per solve, reset in closed form between rounds) from the starts {a.starts} "
-             "(fast's point; maximum-ratio beams; maximum-ratio beams with a quarter of the power on sensing "
-             "beams); every point re-checked by `aisac_teach.evaluate`.", "",
+             f"(receivers fixed per solve, reset in closed form between rounds) from the starts "
+             + "; ".join(f"{n} ({START_TEXT[n]})" for n in a.starts.split(","))
+             + "; every point re-checked by `aisac_teach.evaluate`.", "",
              f"- slots where both found a feasible point: {len(ratios)} of {len(rows)}; SLSQP / fast: "
              + (f"min {min(ratios):.4f}, median {np.median(ratios):.4f}, max {max(ratios):.4f}" if ratios else "n/a"),
              f"- SLSQP above 1.02 x fast: {len(beaten)} slot(s); fast found no point where SLSQP did: {len(rescued)}",

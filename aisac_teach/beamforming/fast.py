@@ -37,6 +37,12 @@ The same problem as the paper's Alg. 4, computed differently:
   receivers, where the QT ascent creeps (its surrogate is SINR times more curved than the rate
   along a beam's amplitude); at a radar-model cell where four DL floors, the budget and (P1a)
   bind, 48.06 -> 49.38 nats, where SLSQP on all beams reaches 50.25 (``benchmarks/audit_fast.py``);
+* where (P1a), or the echo QoS of ``ul_qos="echo"``, is near binding (SINR below twice its floor),
+  the beam polish (:mod:`aisac_teach.beamforming.polish`) turns the directions too: SLSQP on all
+  beams with exact gradients, the receivers fixed, in the span of the channels; on 30 random
+  radar-model psi = 1 slots it lifts fast by more than 2 % at 14, by up to 60 %
+  (``benchmarks/results/polish.md``), the QT ascent and the power step having stopped where the
+  sensing floor and DL floors bind together;
 * every step is accepted only if the true objective does not decrease and all
   constraints still hold, so the objective is monotone.
 """
@@ -89,6 +95,9 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
 
     5. With psi = 1, up to ``power_rounds`` (3) rounds of the power step and the constrained
        ascent from the best point (:func:`_power_rounds`), each kept only if it gains.
+    6. With psi = 1, where (P1a) or the echo QoS is near binding, up to ``beam_rounds`` (2) beam
+       polishes (:func:`_beam_rounds`), the receivers reset between them, each kept only if it
+       gains.  ``power_rounds=0, beam_rounds=0`` give the result of steps 1-4 alone.
 
     ``rng`` (a ``numpy.random.Generator``; default ``default_rng(0)``) draws the
     dual search's random starts.  ``warm_start`` (opt-in): dual powers (K,) or (n, K), e.g.
@@ -260,8 +269,9 @@ def _beam_rounds(prob: SlotProblem, x, hist, log, rounds, tol):
     """Up to ``rounds`` beam polishes (:mod:`aisac_teach.beamforming.polish`), the receivers reset between them.
 
     Where (P1a) and DL floors bind together, neither the QT ascent nor the power step turns the
-    directions far enough: SLSQP on all beams (exact gradients) does, 1-10 % higher at 20 of 30
-    radar-model slots (``benchmarks/audit_fast.py``).  Each round is kept only if it gains.
+    directions far enough: SLSQP on all beams (exact gradients) does (on 30 random radar-model
+    slots more than 2 % higher at 14, up to 60 %: ``benchmarks/bench_polish.py``).  Each round is
+    kept only if it gains.
     """
     from .polish import beam_polish
 

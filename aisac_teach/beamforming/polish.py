@@ -13,13 +13,13 @@ and of the beam norms: the DL SINR (eq. (5)) needs ``P[k, n]``; the echo in the 
 ``t_j = sum_k P[K + j, k] + P[K + j, K + j]``; (P1d) the norms.  So the objective and every
 constraint of (P1a)-(P1d), in the relative form of :meth:`SlotProblem.state`, have exact
 Wirtinger gradients ``d f / d x_n^* = sum_c (d f / d P[c, n]) c_c (c_c^H x_n)`` (+ the norm
-term), and SciPy's SLSQP solves the smooth problem over the real and imaginary parts of all
-``(K + J) Q`` beam entries in tens of milliseconds.
+term), and SciPy's SLSQP solves the smooth problem over the real and imaginary parts of the
+beams' coordinates in span{c} in 0.02-0.3 s (``benchmarks/results/polish.md``).
 
 It is a local method: it starts from fast's best point and keeps its best iterate that
 :meth:`SlotProblem.state` finds feasible, only if that is higher (so the ascent stays monotone).
-``benchmarks/audit_fast.py`` (SLSQP with finite differences, from three starts) is the
-independent check it must not fall short of.
+``benchmarks/audit_fast.py`` (SLSQP with finite differences, from fast's point and from
+maximum-ratio starts) is the independent check it must not fall short of.
 """
 
 from __future__ import annotations

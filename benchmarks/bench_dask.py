@@ -41,6 +41,11 @@ def run(args: list[str], keep: str | None = None) -> float:
         return time.perf_counter() - t0
 
 
+def kept_dir(keep: str | None, mode: str, workers: int) -> str | None:
+    """The folder that keeps one run's outputs (``<keep>/<mode>-<workers>``), or None to discard them."""
+    return None if keep is None else str(Path(keep) / f"{mode}-{workers}")
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--figures", default="fig6a")
@@ -56,17 +61,16 @@ def main() -> int:
     figs = a.figures.split(",")
     preset = (["--quick"] if a.preset == "quick" else []) + ["--drops", str(a.drops)]
     modes = set(a.modes.split(","))
-    if not modes or modes - {"local", "dask"}:
+    if modes - {"local", "dask"}:  # "".split(",") is [""], so an empty --modes lands here too
         ap.error(f"--modes: local, dask or both, got {a.modes!r}")
     nan = float("nan")
     rows = []
     for w in [int(x) for x in a.workers.split(",")]:
-        keep = (lambda mode: None if a.keep is None else str(Path(a.keep) / f"{mode}-{w}"))  # noqa: E731
-        local = run([*figs, *preset, "--jobs", str(w)], keep("local")) if "local" in modes else nan
+        local = run([*figs, *preset, "--jobs", str(w)], kept_dir(a.keep, "local", w)) if "local" in modes else nan
         dask = nan
         if "dask" in modes:
             with LocalCluster(n_workers=w, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
-                dask = run([*figs, *preset, "--scheduler", cluster.scheduler_address], keep("dask"))
+                dask = run([*figs, *preset, "--scheduler", cluster.scheduler_address], kept_dir(a.keep, "dask", w))
         rows.append((w, local, dask))
         print(f"workers {w}: local --jobs {w} {local:.1f} s, dask {dask:.1f} s", flush=True)
     base_local, base_dask = rows[0][1], rows[0][2]

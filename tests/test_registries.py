@@ -209,6 +209,22 @@ def test_changing_the_code_of_a_beamforming_module_changes_the_key(monkeypatch):
     assert rm.rate_map_key(sc, 0, "fast") == key
 
 
+def test_each_source_text_is_parsed_once_however_many_keys_a_run_computes(monkeypatch):
+    # reproduce computes dozens of keys over the same modules: the digest is memoised by the text
+    cachekey.source_digest.cache_clear()
+    parsed = []
+    real_parse = ast.parse
+    monkeypatch.setattr(cachekey.ast, "parse", lambda src, *a, **k: parsed.append(src) or real_parse(src, *a, **k))
+    first = cachekey.code_key()
+    n_first = len(parsed)
+    assert n_first >= len(cachekey.code_modules())  # every module read once
+    assert cachekey.code_key() == first and len(parsed) == n_first  # the second key parses nothing
+    real = cachekey.module_source
+    monkeypatch.setattr(cachekey, "module_source",
+                        lambda mod: real(mod) + ("\nEXTRA_CONSTANT = 1\n" if mod == "aisac_teach.params" else ""))
+    assert cachekey.code_key() != first and len(parsed) == n_first + 1  # only the edited text is new
+
+
 def test_a_registered_method_keys_on_its_own_module_source(monkeypatch, tmp_path):
     mod_path = tmp_path / "toy_bf_method.py"
     code = textwrap.dedent('''

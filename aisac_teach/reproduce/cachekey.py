@@ -13,6 +13,7 @@ numbers (numpy, scipy, cvxpy, clarabel) are part of the key too.
 from __future__ import annotations
 
 import ast
+import functools
 import hashlib
 import importlib
 import inspect
@@ -44,8 +45,14 @@ def _strip_docstrings(tree: ast.AST) -> ast.AST:
     return tree
 
 
+@functools.lru_cache(maxsize=4096)
 def source_digest(source: str) -> str:
-    """sha256 of the code of ``source`` without docstrings, comments and layout (its syntax tree)."""
+    """sha256 of the code of ``source`` without docstrings, comments and layout (its syntax tree).
+
+    Memoised by the source text: every cache key of a run re-reads the same modules (76 keys
+    and 2276 module digests in ``reproduce all --quick``), and parsing and dumping the syntax
+    tree was most of a warm run's time.  A changed source is a new text, so a new digest.
+    """
     try:
         text = ast.dump(_strip_docstrings(ast.parse(source)))
     except SyntaxError:  # not Python we can parse: hash the text itself

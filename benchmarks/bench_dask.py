@@ -5,7 +5,7 @@ Usage::
     python benchmarks/bench_dask.py [--figures fig6a] [--preset quick] [--workers 1,2] [--drops 1]
         [--modes local,dask] [--out benchmarks/results/dask.md]
 
-    # the full preset over 20 drops, both ways, two workers (about 45 minutes each on 2 cores):
+    # the full preset over 20 drops, both ways, two workers (53 min local, 88 min with dask on 2 cores):
     python benchmarks/bench_dask.py --figures all --preset full --drops 20 --workers 2 --out benchmarks/results/dask_full20.md --keep reproduce-results/full20
 
 For each worker count W a ``distributed.LocalCluster(n_workers=W, threads_per_worker=1)``

@@ -118,6 +118,18 @@ def test_a_floor_no_equal_split_can_reach_is_reported_infeasible(quick_params):
     assert X.equal_power_rate(sc, q, 0) == -math.inf
 
 
+def test_slsqp_reaches_the_floors_where_no_explored_point_meets_them(quick_params):
+    # a 2 dB DL floor on drop 1, cell (4, 4): the best of the 3023 explored points reaches 0.93 of
+    # it; SLSQP from the least infeasible ones (exact Jacobian of _split_terms) reaches the floor
+    p = dataclasses.replace(quick_params, sinr_dl_min_db=2.0)
+    sc = at.Scenario.paper(seed=1, params=p)
+    prob = SlotProblem.at(sc, sc.position_of(4, 4), 0)
+    explored = EP._split_terms(_gram(prob), EP._starts(prob, np.random.default_rng(0), 3000))
+    assert np.max(np.min(explored / prob.gamma_dl, axis=1)) < 0.95  # the premise: the rescue path runs
+    u = EP.equal_power_directions(prob)[0]
+    assert np.min(EP.equal_split_sinr(prob, u) / prob.gamma_dl) >= 1.0 - 1e-7
+
+
 def test_fast_starts_from_the_equal_power_beams_when_the_dl_optimum_under_senses(quick_params):
     # radar sensing, psi = 1: no DL-optimal candidate meets (P1a) here, phase 1 restores it at
     # the floor's boundary, and the constrained ascent from there stops 10 % below the equal split

@@ -19,11 +19,10 @@ def beam_model(request):
     return prob, x, _BeamModel(prob, x)
 
 
-def _state_rows(prob):
-    """Rows of ``SlotState.slack`` in the model's constraint order: (P1b), (P1c) with the echo, (P1d), (P1a)."""
-    K, J = prob.K, prob.J
-    return list(range(K)) + (list(range(K, 2 * K)) if prob.echo_qos else []) + [2 * K] + \
-        list(range(2 * K + 1, 2 * K + 1 + J))
+def _model_order(prob, st):
+    """``st``'s slacks in the model's constraint order: (P1b), (P1c) with the echo, (P1d), (P1a)."""
+    ul = st.slack_ul if prob.echo_qos else []
+    return np.concatenate([st.slack_dl, ul, [st.slack_budget], st.slack_sens])
 
 
 def test_objective_and_constraints_equal_the_slot_model(beam_model):
@@ -34,15 +33,15 @@ def test_objective_and_constraints_equal_the_slot_model(beam_model):
         obj, _, cons, _ = model.evaluate(z)
         st = prob.state(model.unpack(z))
         assert obj == pytest.approx(st.objective_nats, rel=1e-12)
-        np.testing.assert_allclose(cons, st.slack[_state_rows(prob)], rtol=1e-7, atol=1e-10)
+        np.testing.assert_allclose(cons, _model_order(prob, st), rtol=1e-7, atol=1e-10)
 
 
 def test_packing_projects_onto_the_channel_span_without_changing_any_sinr(beam_model):
     prob, x, model = beam_model
     y = model.unpack(model.pack(x))
     sx, sy = prob.state(x), prob.state(y)
-    np.testing.assert_allclose(sy.slack[_state_rows(prob)[:-prob.J - 1]], sx.slack[_state_rows(prob)[:-prob.J - 1]],
-                               rtol=1e-10, atol=1e-12)
+    for part in ("slack_dl", "slack_ul"):
+        np.testing.assert_allclose(getattr(sy, part), getattr(sx, part), rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(sy.sinr_sens, sx.sinr_sens, rtol=1e-10)
     assert sy.power <= sx.power + 1e-12  # only the part no channel sees is dropped
 
@@ -65,15 +64,17 @@ def test_polish_is_feasible_and_higher_or_declines(beam_model):
     prob, _, _ = beam_model
     x = solve_fast(prob, beam_rounds=0).x  # the point the polish gets inside fast
     st = prob.state(x)
-    y = beam_polish(prob, x)
+    out = beam_polish(prob, x)
     if prob.params.sensing_model == "radar":
         # four DL floors, the budget and (P1a) bind at fast's point there (test_powers.py)
-        assert y is not None
-    if y is not None:
+        assert out is not None
+    if out is not None:
+        y, obj = out
         sy = prob.state(y)
         assert sy.feasible and sy.objective_nats > st.objective_nats
-        z = beam_polish(prob, y)
-        assert z is None or prob.state(z).objective_nats > sy.objective_nats
+        assert obj == pytest.approx(sy.objective_nats, rel=1e-12)  # the objective it reports is y's
+        again = beam_polish(prob, y, state=sy)
+        assert again is None or prob.state(again[0]).objective_nats > sy.objective_nats
 
 
 def test_psi_zero_is_refused():

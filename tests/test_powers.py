@@ -51,14 +51,14 @@ def test_each_linear_constraint_has_the_sign_of_its_slack_in_the_slot_model(powe
     prob, x, model = power_model
     rng = np.random.default_rng(2)
     K, J = prob.K, prob.J
-    # the rows, in order: (P1b) per UE, (P1d), (P1c) per UE with the echo QoS, (P1a) per location
-    slack_rows = list(range(K)) + [2 * K] + (list(range(K, 2 * K)) if prob.echo_qos else []) + \
-        list(range(2 * K + 1, 2 * K + 1 + J))
+
+    def slacks(st):  # the model's row order: (P1b) per UE, (P1d), (P1c) per UE with the echo QoS, (P1a) per location
+        return np.concatenate([st.slack_dl, [st.slack_budget], st.slack_ul if prob.echo_qos else [], st.slack_sens])
     agree = 0
     for _ in range(200):
         p = rng.uniform(0.0, 2.0 / (K + J), K + J)
         lin = model.c + 1e-9 - model.A @ p  # >= 0 iff met (without the margin)
-        slack = prob.state(model.beams(x, p)).slack[slack_rows]
+        slack = slacks(prob.state(model.beams(x, p)))
         decided = np.abs(slack) > 1e-6
         assert np.all((lin[decided] >= 0) == (slack[decided] >= 0))
         agree += decided.sum()

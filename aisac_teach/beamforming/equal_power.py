@@ -221,26 +221,24 @@ def _starts(prob: SlotProblem, rng, n_random: int) -> np.ndarray:
     return np.vstack([common, noisy])
 
 
-class _Batched:
-    """Objective, floors and their forward-difference Jacobians at ``t`` from one batched solve.
+class _Exact:
+    """Objective, floors and their exact Jacobians at ``t`` (:func:`_split_terms` with ``jacobian=True``), shared.
 
     SLSQP asks for the value, the gradient, the constraints and their Jacobian at the same
-    point; the K + 1 direction sets they need are one stacked ``np.linalg.solve``.
+    point: one evaluation serves all four.
     """
 
-    def __init__(self, prob: SlotProblem, G, eps: float = 1e-6):
-        self.prob, self.G, self.eps, self._t = prob, G, eps, None
+    def __init__(self, prob: SlotProblem, G):
+        self.prob, self.G, self._t = prob, G, None
 
     def _at(self, t):
         t = np.asarray(t, float)
         if self._t is None or not np.array_equal(t, self._t):
-            K, eps = self.prob.K, self.eps
-            pts = t[None, :] + np.vstack([np.zeros(K), eps * np.eye(K)])
-            sinr = _split_terms(self.G, pts)  # (K + 1, K)
-            f = -_dl_value(self.prob, sinr)
-            c = sinr / self.prob.gamma_dl - 1.0
+            sinr, dsinr = _split_terms(self.G, t, jacobian=True)  # dsinr[k, j] = d sinr_k / d t_j
+            a0, gamma = self.prob.weights[0], self.prob.gamma_dl
             self._t = t.copy()
-            self._vals = (float(f[0]), (f[1:] - f[0]) / eps, c[0], ((c[1:] - c[0]) / eps).T)
+            self._vals = (float(-_dl_value(self.prob, sinr)), -a0 * (1.0 / (1.0 + sinr)) @ dsinr,
+                          sinr / gamma - 1.0, dsinr / gamma)
         return self._vals
 
     def fun(self, t):
@@ -258,7 +256,7 @@ class _Batched:
 
 def _refine(prob: SlotProblem, G, t0, maxiter: int):
     """SLSQP from ``t0``: maximise the DL rate of the equal split under the DL floors (12b)."""
-    ev = _Batched(prob, G)
+    ev = _Exact(prob, G)
     res = minimize(ev.fun, t0, jac=ev.jac, method="SLSQP", bounds=[_T_BOUNDS] * prob.K,
                    constraints=[{"type": "ineq", "fun": ev.floors, "jac": ev.floors_jac}],
                    options={"maxiter": maxiter, "ftol": 1e-7})
@@ -299,9 +297,10 @@ def _search(prob, reference_w=None, rng=None, n_random=3000, n_local=8, n_rescue
     sinr = _split_terms(G, T)
     ratio = np.min(sinr / prob.gamma_dl, axis=1)
     value = np.where(ratio > 1.0, _dl_value(prob, sinr), -np.inf)  # strictly inside: barrier starts
+    feasible = np.argsort(-value)[: int(np.isfinite(value).sum())]  # best first
     # advance the best strictly feasible explored points, or rescue the least infeasible ones
-    if np.isfinite(value).any():
-        starts = _diverse(np.argsort(-value)[: int(np.isfinite(value).sum())], np.log(sinr / prob.gamma_dl), n_local)
+    if feasible.size:
+        starts = _diverse(feasible, np.log(sinr / prob.gamma_dl), n_local)
         cands = list(T[starts]) + list(_ascend(G, T[starts], prob.gamma_dl))
     else:
         starts = np.argsort(-ratio)[:n_rescue]
@@ -317,7 +316,6 @@ def _search(prob, reference_w=None, rng=None, n_random=3000, n_local=8, n_rescue
     ok = r >= 1.0 - 1e-7  # evaluate() accepts 1e-6 (FEASIBILITY_RTOL)
     ranked = sorted(range(len(C)), key=lambda i: (not ok[i], -v[i] if ok[i] else -r[i]))
     spread = []
-    feasible = np.argsort(-value)[: int(np.isfinite(value).sum())]
     if n_spread and feasible.size:
         pick = feasible[np.unique(np.linspace(0, feasible.size - 1, min(n_spread, feasible.size)).astype(int))]
         spread = list(_directions(prob, T[pick]))

@@ -68,7 +68,8 @@ RECOVERY = "none needed: beams are optimised as vectors"
 def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: int = 24, polish_iter: int = 40,
                fallback_iter: int = 60, tol: float = 1e-7, socp_tol: float = 1e-5,
                constrained_iter: int = 20, warm_start=None, n_polish: int = 6, dark: bool = True,
-               equal_start: bool = True, power_rounds: int = 3, beam_rounds: int = 2) -> MethodOutput:
+               equal_start: bool = True, power_rounds: int = 3, beam_rounds: int = 2,
+               constrained: str = "socp") -> MethodOutput:
     """The fast optimiser: dual-uplink search, closed-form receivers, echo-aware polish, SOCP fallback.
 
     1. :func:`aisac_teach.beamforming.dual.search_dual` finds the best DL beams of the
@@ -134,8 +135,11 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
             blocked = log.blocked
             if blocked:
                 # a closed-form step would break (P1a) or the echo QoS: go on along the constraint
-                x, more = ascend(prob, x, log, constrained_iter, tol, allow_socp=True, socp_tol=socp_tol)
-                hist = hist + more
+                if constrained == "polish":
+                    x, hist = _beam_rounds(prob, x, prob.state(x), hist, log, beam_rounds, tol)
+                else:
+                    x, more = ascend(prob, x, log, constrained_iter, tol, allow_socp=True, socp_tol=socp_tol)
+                    hist = hist + more
         return x, hist, blocked
 
     for value, w, t_dual in found:
@@ -183,15 +187,15 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
             start = update_receivers(prob, start)
         x0, ok = phase_one(prob, log, start=start)
         if ok:
-            best, best_hist = ascend(prob, x0, log, fallback_iter, tol, allow_socp=True, socp_tol=socp_tol)
-            best_obj = best_hist[-1]  # the objective of the point ascend returns
+            best, best_hist = _climb(prob, x0, log, constrained, fallback_iter, polish_iter, beam_rounds, tol, socp_tol)
+            best_obj = best_hist[-1]  # the objective of the point returned
         eq = _equal_power_start(prob) if equal_start and not log.certified else None
         if eq is not None:
             # phase 1 stops at the boundary of the floors it restores; the equal split along
             # directions chosen under the DL floors is often far inside the sensing floor (P1a)
             # when the DL optimum under-senses: a second start, sometimes a better basin
             log.notes.append("the equal-power beams (directions under the DL floors) meet every QoS: a second start")
-            x, hist = ascend(prob, eq, log, fallback_iter, tol, allow_socp=True, socp_tol=socp_tol)
+            x, hist = _climb(prob, eq, log, constrained, fallback_iter, polish_iter, beam_rounds, tol, socp_tol)
             better, obj = _better(prob, x, best_obj)
             if better:
                 best, best_obj, best_hist, ok = x, obj, hist, True
@@ -205,13 +209,23 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
                 closest = base
     if dark_best is not None and (best is None or dark_obj > best_obj):  # dark_best is feasible
         best, best_hist, closest = dark_best, dark_hist, None
-    if prob.psi and best is not None and power_rounds:
+    if prob.psi and best is not None and power_rounds and constrained == "socp":
         best, best_hist = _power_rounds(prob, best, best_hist, log, power_rounds, constrained_iter, tol, socp_tol)
-    if prob.psi and best is not None and beam_rounds and _sensing_side_tight(prob, best):
-        best, best_hist = _beam_rounds(prob, best, best_hist, log, beam_rounds, tol)
+    if prob.psi and best is not None and beam_rounds:
+        st = prob.state(best)
+        if _sensing_side_tight(prob, st):
+            best, best_hist = _beam_rounds(prob, best, st, best_hist, log, beam_rounds, tol)
     log.wall_time_s = time.perf_counter() - t0
     return MethodOutput(x=best, history_nats=best_hist, log=log, closest=closest, recovery=RECOVERY,
                         dual_powers=dual_powers, **certification(prob, log, best))
+
+
+def _climb(prob: SlotProblem, x, log, constrained, fallback_iter, polish_iter, beam_rounds, tol, socp_tol):
+    """The constrained ascent from a feasible x: QT steps with SOCPs (``"socp"``) or closed-form QT steps, then beam polishes (``"polish"``)."""
+    if constrained == "socp":
+        return ascend(prob, x, log, fallback_iter, tol, allow_socp=True, socp_tol=socp_tol)
+    x, hist = ascend(prob, x, log, polish_iter, tol, allow_socp=False)
+    return _beam_rounds(prob, x, prob.state(x), hist, log, max(beam_rounds, 1), tol)
 
 
 def _equal_power_start(prob: SlotProblem):
@@ -255,18 +269,16 @@ def _power_rounds(prob: SlotProblem, x, hist, log, rounds, max_iter, tol, socp_t
 _TIGHT_SLACK = 1.0
 
 
-def _sensing_side_tight(prob: SlotProblem, x) -> bool:
-    """Whether a constraint that ties the beams to the sensing directions is near binding at x."""
-    slack = prob.state(x).slack
-    K = prob.K
-    tight = slack[-prob.J:].min() < _TIGHT_SLACK  # (P1a)
+def _sensing_side_tight(prob: SlotProblem, st) -> bool:
+    """Whether a constraint that ties the beams to the sensing directions is near binding (``st``: the point's state)."""
+    tight = st.slack_sens.min() < _TIGHT_SLACK  # (P1a)
     if prob.echo_qos:
-        tight |= slack[K:2 * K].min() < _TIGHT_SLACK  # (P1c) with the echo
+        tight |= st.slack_ul.min() < _TIGHT_SLACK  # (P1c) with the echo
     return bool(tight)
 
 
-def _beam_rounds(prob: SlotProblem, x, hist, log, rounds, tol):
-    """Up to ``rounds`` beam polishes (:mod:`aisac_teach.beamforming.polish`), the receivers reset between them.
+def _beam_rounds(prob: SlotProblem, x, st, hist, log, rounds, tol):
+    """Up to ``rounds`` beam polishes (:mod:`aisac_teach.beamforming.polish`) from x (state ``st``), the receivers reset between them.
 
     Where (P1a) and DL floors bind together, neither the QT ascent nor the power step turns the
     directions far enough: SLSQP on all beams (exact gradients) does (on 30 random radar-model
@@ -276,16 +288,17 @@ def _beam_rounds(prob: SlotProblem, x, hist, log, rounds, tol):
     from .polish import beam_polish
 
     for _ in range(rounds):
-        y = beam_polish(prob, x, tol=tol)
-        if y is None:
+        out = beam_polish(prob, x, tol=tol, state=st)
+        if out is None:
             break
         log.beam_polishes += 1
-        x, hist = y, hist + [prob.state(y).objective_nats]  # feasible and higher (beam_polish checks)
-        y = update_receivers(prob, y)
-        ok, obj = _better(prob, y, hist[-1])
-        if not ok:
+        x, obj = out  # feasible and higher (beam_polish checks)
+        hist = hist + [obj]
+        y = update_receivers(prob, x)
+        st = prob.state(y)
+        if not (st.feasible and st.objective_nats > obj):
             break  # the closed-form receivers gained nothing: x is a fixed point
-        x, hist = y, hist + [obj]
+        x, hist = y, hist + [st.objective_nats]
     return x, hist
 
 

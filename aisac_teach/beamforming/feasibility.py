@@ -135,7 +135,7 @@ def restore_feasibility(prob: SlotProblem, x: VectorBeams, log: Log | None = Non
         echo = prob.echo_qos
         if echo and _echo_weights(prob, x) is None:
             x = _clean_combiners(prob, x)  # every UE's echo budget > 0 iff its echo-free QoS holds
-        sensing = bool(np.any(prob.state(x).slack[-prob.J:] < 0))
+        sensing = bool(np.any(prob.state(x).slack_sens < 0))
         if not sensing and not (echo and np.any(prob.state(x).sinr_ul_echo < prob.gamma_ul)):
             # only the V choice is off: closed-form receivers already say what they can
             return x, prob.state(x).feasible

@@ -51,9 +51,7 @@ class _BeamModel:
         self.basis = u[:, sv > sv[0] * 1e-12]
         self.C = C @ self.basis.conj()  # c^H x = (basis^H c)^H a
         self.like = x
-        vu = np.abs(x.v.conj() @ prob.hu.T) ** 2
-        self.s = np.diag(vu).copy()
-        self.clean = vu.sum(axis=1) - self.s + np.sum(np.abs(x.v) ** 2, axis=1)
+        self.s, self.clean = prob.ul_clean_terms(x.v)
         self.m = prob.echo_weights(x.v)  # (K, J): echo of location j in UE k's combiner
         ub = np.abs(x.u.conj() @ prob.b.T) ** 2
         self.a = ub * prob.alpha_s[None, :] ** 2  # a[j, i]: location i's echo in sensing combiner j
@@ -74,21 +72,26 @@ class _BeamModel:
         y.w, y.r = B[:self.K].copy(), B[self.K:].copy()
         return y
 
-    def _real_grad(self, B, Y, dP, dnorm):
-        """Real gradient (2 Re, 2 Im of d f / d B^*) from d f / d P (N, N) and d f / d ||x_n||^2 (N,)."""
-        g = (dP * Y).T @ self.C + dnorm[:, None] * B  # d f / d x_n^* = sum_c dP[c, n] Y[c, n] c_c + dnorm_n x_n
-        g = g.ravel()
-        return np.concatenate([2.0 * g.real, 2.0 * g.imag])
+    def _real_grads(self, B, Y, dP, dnorm):
+        """Real gradients (2 Re, 2 Im of d f_m / d B^*), one row per function m, from d f_m / d P (M, N, N) and d f_m / d ||x_n||^2 (M, N)."""
+        # d f / d x_n^* = sum_c dP[c, n] Y[c, n] c_c + dnorm_n x_n
+        g = np.swapaxes(dP * Y[None], 1, 2) @ self.C + dnorm[:, :, None] * B[None]
+        g = g.reshape(g.shape[0], -1)
+        return np.hstack([2.0 * g.real, 2.0 * g.imag])
 
     def evaluate(self, z):
-        """Objective (nats), its gradient, the constraint values (>= 0 when met) and their Jacobian."""
+        """Objective (nats), its gradient, the constraint values (>= 0 when met) and their Jacobian.
+
+        The constraints, in order: (P1b) per UE, (P1c) per UE with the echo (``ul_qos="echo"``),
+        (P1d), (P1a) per sensing location; each as ``SlotProblem.state``'s relative slack.
+        """
         K, J, N = self.K, self.J, self.N
         n = z.size // 2
         B = (z[:n] + 1j * z[n:]).reshape(N, -1)
         Y = self.C.conj() @ B.T  # Y[c, n] = c_c^H x_n
         P = np.abs(Y) ** 2
         a0, a1, _ = self.weights
-        kk = np.arange(K)
+        kk, jj = np.arange(K), np.arange(J)
         # ---- objective: DL (eq. (5)) and echo-overlapped UL (eq. (7)) rates
         T = P[:K].sum(axis=1) + 1.0
         sig = P[kk, kk]
@@ -96,59 +99,57 @@ class _BeamModel:
         bSb = P[K:].sum(axis=1)  # b_j^H S b_j (J,)
         ce = self.clean + self.m @ bSb
         obj = self.const + a0 * np.sum(np.log(T) - np.log(D)) + a1 * np.sum(np.log(self.s + ce) - np.log(ce))
-        dP = np.zeros((N, N))
-        dP[:K] = a0 * (1.0 / T[:, None] - 1.0 / D[:, None])
-        dP[kk, kk] = a0 / T
-        dP[K:] = (a1 * (1.0 / (self.s + ce) - 1.0 / ce) @ self.m)[:, None]
-        grad = self._real_grad(B, Y, dP, np.zeros(N))
-        cons, jac = [], []
+        echo = self.prob.echo_qos  # (P1c) depends on the beams only through the echo
+        M = K + (K if echo else 0) + 1 + J
+        dP = np.zeros((M + 1, N, N))  # row M: the objective
+        dnorm = np.zeros((M + 1, N))
+        dP[M, :K] = a0 * (1.0 / T[:, None] - 1.0 / D[:, None])
+        dP[M, kk, kk] = a0 / T
+        dP[M, K:] = (a1 * (1.0 / (self.s + ce) - 1.0 / ce) @ self.m)[:, None]
         # ---- (P1b): sig_k / (gamma D_k) - 1
         gam = self.prob.gamma_dl
-        for k in range(K):
-            d = np.zeros((N, N))
-            d[k] = -sig[k] / (gam * D[k] ** 2)
-            d[k, k] = 1.0 / (gam * D[k])
-            cons.append(sig[k] / (gam * D[k]) - 1.0)
-            jac.append(self._real_grad(B, Y, d, np.zeros(N)))
-        # ---- (P1c) with the echo (only ul_qos="echo"; the clean UL SINR does not depend on the beams)
-        if self.prob.echo_qos:
+        dP[kk, kk, :] = (-sig / (gam * D ** 2))[:, None]
+        dP[kk, kk, kk] = 1.0 / (gam * D)
+        cons = [sig / (gam * D) - 1.0]
+        row = K
+        # ---- (P1c) with the echo: s_k / (gamma_ul ce_k) - 1
+        if echo:
             gu = self.prob.gamma_ul
-            for k in range(K):
-                d = np.zeros((N, N))
-                d[K:] = (-self.s[k] * self.m[k] / (gu * ce[k] ** 2))[:, None]
-                cons.append(self.s[k] / (gu * ce[k]) - 1.0)
-                jac.append(self._real_grad(B, Y, d, np.zeros(N)))
+            dP[row + kk, K:, :] = (-self.s[:, None] * self.m / (gu * ce[:, None] ** 2))[:, :, None]
+            cons.append(self.s / (gu * ce) - 1.0)
+            row += K
         # ---- (P1d)
-        cons.append(1.0 - np.sum(np.abs(B) ** 2))
-        jac.append(self._real_grad(B, Y, np.zeros((N, N)), -np.ones(N)))
+        dnorm[row] = -1.0
+        cons.append([1.0 - np.sum(np.abs(B) ** 2)])
+        row += 1
         # ---- (P1a), eq. (9): t_i = sum_k P[K + i, k] + P[K + i, K + i]
-        t = P[K:, :K].sum(axis=1) + P[K + np.arange(J), K + np.arange(J)]
+        t = P[K:, :K].sum(axis=1) + P[K + jj, K + jj]
         gs, gp = self.prob.gamma_sens, self.prob.gp
-        for j in range(J):
-            clutter = self.a[j].copy()
-            clutter[j] = 0.0
-            Dj = clutter @ t + self.un[j]
-            num = gp * self.a[j, j] * t[j]
-            dt = -num * clutter / (gs * Dj ** 2)  # d slack / d t_i
-            dt[j] = gp * self.a[j, j] / (gs * Dj)
-            d = np.zeros((N, N))
-            d[K:, :K] = dt[:, None]
-            d[K + np.arange(J), K + np.arange(J)] = dt
-            cons.append(num / (gs * Dj) - 1.0)
-            jac.append(self._real_grad(B, Y, d, np.zeros(N)))
-        return obj, grad, np.array(cons), np.array(jac)
+        clutter = self.a.copy()
+        clutter[jj, jj] = 0.0
+        Dj = clutter @ t + self.un
+        num = gp * self.a[jj, jj] * t
+        dt = -num[:, None] * clutter / (gs * Dj[:, None] ** 2)  # dt[j, i] = d slack_j / d t_i
+        dt[jj, jj] = gp * self.a[jj, jj] / (gs * Dj)
+        dP[row + jj, K:, :K] = dt[:, :, None]
+        dP[row + jj[:, None], K + jj[None, :], K + jj[None, :]] = dt
+        cons.append(num / (gs * Dj) - 1.0)
+        grads = self._real_grads(B, Y, dP, dnorm)
+        return obj, grads[M], np.concatenate(cons), grads[:M]
 
 
-def beam_polish(prob: SlotProblem, x: VectorBeams, max_iter: int = 400, tol: float = 1e-7, ftol: float = 1e-10):
-    """x polished by SLSQP on all beams (exact gradients, V and U fixed), or None if that gains nothing.
+def beam_polish(prob: SlotProblem, x: VectorBeams, max_iter: int = 400, tol: float = 1e-7, ftol: float = 1e-10,
+                state=None):
+    """x polished by SLSQP on all beams (exact gradients, V and U fixed): ``(beams, objective_nats)``, or None.
 
-    Returns the best SLSQP iterate that meets every constraint of :meth:`SlotProblem.state` if its
-    objective is above x's by more than ``tol`` (relative), else None (the caller keeps x).
+    Returns the best SLSQP iterate that meets every constraint of :meth:`SlotProblem.state` and its
+    objective, if that is above x's by more than ``tol`` (relative), else None (the caller keeps x).
+    ``state``: x's :class:`SlotState`, if the caller has it.
     """
     from scipy.optimize import minimize
 
     model = _BeamModel(prob, x)
-    st_x = prob.state(x)
+    st_x = prob.state(x) if state is None else state
     scale = max(abs(st_x.objective_nats), 1.0)
     best = [st_x.objective_nats, None]
     memo = {}
@@ -172,5 +173,5 @@ def beam_polish(prob: SlotProblem, x: VectorBeams, max_iter: int = 400, tol: flo
                    options={"maxiter": max_iter, "ftol": ftol})
     keep(res.x)
     if best[1] is not None and best[0] > st_x.objective_nats + tol * scale:
-        return best[1]
+        return best[1], best[0]
     return None

@@ -65,9 +65,7 @@ class _PowerModel:
         self.sig[np.arange(K), np.arange(K)] = np.diag(G)
         a0, a1, a2 = prob.weights
         self.a0, self.a1 = a0, a1
-        vu = np.abs(x.v.conj() @ prob.hu.T) ** 2
-        self.s = np.diag(vu).copy()
-        self.clean = vu.sum(axis=1) - self.s + np.sum(np.abs(x.v) ** 2, axis=1)
+        self.s, self.clean = prob.ul_clean_terms(x.v)
         rows = []  # constraints A p <= c, each row divided by its scale
         cons_c = []
         gam = prob.gamma_dl

@@ -55,6 +55,28 @@ class SlotState:
     def feasible(self) -> bool:
         return bool(np.all(self.slack >= -1e-7))
 
+    # ``slack`` is laid out as [(P1b) DL, K | (P1c) UL, K | (P1d) budget, 1 | (P1a) sensing, J (psi = 1)]
+    @property
+    def slack_dl(self) -> np.ndarray:
+        """(P1b) relative slack per UE."""
+        return self.slack[:self.sinr_dl.size]
+
+    @property
+    def slack_ul(self) -> np.ndarray:
+        """(P1c) relative slack per UE (the UL SINR that ``ul_qos`` names)."""
+        k = self.sinr_dl.size
+        return self.slack[k:2 * k]
+
+    @property
+    def slack_budget(self) -> float:
+        """(P1d) ``1 - power`` (units of P_max)."""
+        return float(self.slack[2 * self.sinr_dl.size])
+
+    @property
+    def slack_sens(self) -> np.ndarray:
+        """(P1a) relative slack per sensing location (empty when psi = 0)."""
+        return self.slack[2 * self.sinr_dl.size + 1:]
+
 
 class SlotProblem:
     """Scaled data of one slot: ``SlotProblem(params, channels, psi)``."""
@@ -92,6 +114,12 @@ class SlotProblem:
         """``m[k, j] = |alpha_s_j|^2 |v_k^H b_j|^2``: echo of location j in UE k's combiner."""
         return self.alpha_s[None, :] ** 2 * np.abs(v.conj() @ self.b.T) ** 2
 
+    def ul_clean_terms(self, v) -> tuple[np.ndarray, np.ndarray]:
+        """UE k's UL signal ``s_k = |v_k^H hu_k|^2`` and echo-free interference plus noise ``clean_k`` (eq. (7))."""
+        vu = np.abs(v.conj() @ self.hu.T) ** 2  # |v_k^H hu_i|^2
+        s = np.diag(vu).copy()
+        return s, vu.sum(axis=1) - s + np.sum(np.abs(v) ** 2, axis=1)
+
     def state(self, x: VectorBeams) -> SlotState:
         """All SINRs, the objective (natural log) and the constraint slacks of (P1a)-(P1d)."""
         psi = self.psi
@@ -100,10 +128,7 @@ class SlotProblem:
         gr = np.abs(self.hd.conj() @ r.T) ** 2 if psi else np.zeros((self.K, 0))
         sig = np.diag(g)
         sinr_dl = sig / (g.sum(axis=1) - sig + gr.sum(axis=1) + 1.0)
-        vu = np.abs(v.conj() @ self.hu.T) ** 2  # |v_k^H hu_i|^2
-        vn = np.sum(np.abs(v) ** 2, axis=1)
-        s = np.diag(vu)
-        clean = vu.sum(axis=1) - s + vn
+        s, clean = self.ul_clean_terms(v)
         sinr_ulc = s / clean
         # b_i^H S b_i = sum_k |b_i^H w_k|^2 + psi sum_l |b_i^H r_l|^2, without forming S
         bw = np.sum(np.abs(self.b.conj() @ w.T) ** 2, axis=1)  # sum_k |b_i^H w_k|^2

@@ -358,11 +358,10 @@ def ascend(prob: SlotProblem, x: VectorBeams, log: Log | None = None, max_iter: 
                 # stopped by a constraint, not by convergence; ``blocked`` (what makes ``solve_fast`` go on
                 # with constrained SOCP steps) only for (P1a) and the echo QoS: at a DL or UL floor the SOCP
                 # steps of the polish gain nothing measurable (cell (10, 10): 3 SOCPs, +0 nats)
-                bad = st_c.slack < -1e-7
-                log.blocked = bool(prob.psi and bad[-prob.J:].any()) or bool(prob.echo_qos and
-                                                                             bad[prob.K:2 * prob.K].any())
+                log.blocked = bool(prob.psi and np.any(st_c.slack_sens < -1e-7)) or \
+                    bool(prob.echo_qos and np.any(st_c.slack_ul < -1e-7))
                 break
-            need_sensing = need_sensing or bool(prob.psi and np.any(st_c.slack[-prob.J:] < 0))
+            need_sensing = need_sensing or bool(prob.psi and np.any(st_c.slack_sens < 0))
             res = socp_wstep(prob, x_r, log, mode="surrogate", sensing=need_sensing)
             if res is None:
                 log.retries += 1

@@ -77,6 +77,28 @@ def test_polish_is_feasible_and_higher_or_declines(beam_model):
         assert again is None or prob.state(again[0]).objective_nats > sy.objective_nats
 
 
+def test_patience_ends_a_fruitless_polish_early_and_the_default_loses_nothing_here(beam_model, monkeypatch):
+    prob, _, _ = beam_model
+    x = solve_fast(prob, beam_rounds=0).x
+    calls = [0]
+    real = _BeamModel.evaluate
+
+    def counting(self, z):
+        calls[0] += 1
+        return real(self, z)
+
+    monkeypatch.setattr(_BeamModel, "evaluate", counting)
+    out, used = {}, {}
+    for patience in (5, 150, 10**9):
+        calls[0] = 0
+        out[patience], used[patience] = beam_polish(prob, x, patience=patience), calls[0]
+    assert used[5] < used[10**9]  # stopped 5 iterations without a new best feasible point
+    unlimited, default = out[10**9], out[150]
+    assert (default is None) == (unlimited is None)
+    if unlimited is not None:
+        assert default[1] == pytest.approx(unlimited[1], rel=1e-12)
+
+
 def test_psi_zero_is_refused():
     _, _, prob = slot(psi=0)
     with pytest.raises(ValueError, match="psi"):

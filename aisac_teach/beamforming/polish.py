@@ -139,12 +139,18 @@ class _BeamModel:
 
 
 def beam_polish(prob: SlotProblem, x: VectorBeams, max_iter: int = 400, tol: float = 1e-7, ftol: float = 1e-10,
-                state=None):
+                state=None, patience: int = 150):
     """x polished by SLSQP on all beams (exact gradients, V and U fixed): ``(beams, objective_nats)``, or None.
 
     Returns the best SLSQP iterate that meets every constraint of :meth:`SlotProblem.state` and its
     objective, if that is above x's by more than ``tol`` (relative), else None (the caller keeps x).
-    ``state``: x's :class:`SlotState`, if the caller has it.
+    ``state``: x's :class:`SlotState`, if the caller has it.  SLSQP stops after ``max_iter``
+    iterations, or after ``patience`` iterations without a new best feasible point: from a feasible
+    start its iterates leave the feasible set and, where they gain, come back to it within 22-101
+    iterations and then improve at almost every iteration (at most 83 iterations between two
+    improvements), on the 50 polished slots of ``benchmarks/audit_fast.py --seed 11`` and
+    ``bench_beamforming.py --seed 0``; where they never come back (printed sensing channel,
+    ``ul_qos="echo"``) the other 250 iterations of the limit gained nothing and cost 1-3 s.
     """
     from scipy.optimize import minimize
 
@@ -152,6 +158,7 @@ def beam_polish(prob: SlotProblem, x: VectorBeams, max_iter: int = 400, tol: flo
     st_x = prob.state(x) if state is None else state
     scale = max(abs(st_x.objective_nats), 1.0)
     best = [st_x.objective_nats, None]
+    since = [0]  # iterations since the last new best
     memo = {}
 
     def ev(z):
@@ -161,14 +168,22 @@ def beam_polish(prob: SlotProblem, x: VectorBeams, max_iter: int = 400, tol: flo
             memo[key] = model.evaluate(z)
         return memo[key]
 
-    def keep(z):  # SLSQP's iterates may leave the feasible set: keep the best one inside it
+    def keep(z) -> bool:  # SLSQP's iterates may leave the feasible set: keep the best one inside it
         y = model.unpack(z)
         st = prob.state(y)
         if st.feasible and st.objective_nats > best[0]:
             best[:] = [st.objective_nats, y]
+            return True
+        return False
+
+    def each_iterate(z):
+        since[0] = 0 if keep(z) else since[0] + 1
+        if since[0] >= patience:
+            raise StopIteration  # SLSQP ends (scipy >= 1.11) with its current iterate
 
     z0 = model.pack(x)
-    res = minimize(lambda z: (-ev(z)[0] / scale, -ev(z)[1] / scale), z0, jac=True, method="SLSQP", callback=keep,
+    res = minimize(lambda z: (-ev(z)[0] / scale, -ev(z)[1] / scale), z0, jac=True, method="SLSQP",
+                   callback=each_iterate,
                    constraints=[{"type": "ineq", "fun": lambda z: ev(z)[2] - _MARGIN, "jac": lambda z: ev(z)[3]}],
                    options={"maxiter": max_iter, "ftol": ftol})
     keep(res.x)

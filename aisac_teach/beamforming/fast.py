@@ -135,7 +135,7 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
             blocked = log.blocked
             if blocked:
                 # a closed-form step would break (P1a) or the echo QoS: go on along the constraint
-                if constrained == "polish":
+                if constrained == "polish":  # (experimental)
                     x, hist = _beam_rounds(prob, x, prob.state(x), hist, log, beam_rounds, tol)
                 else:
                     x, more = ascend(prob, x, log, constrained_iter, tol, allow_socp=True, socp_tol=socp_tol)
@@ -209,7 +209,7 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
                 closest = base
     if dark_best is not None and (best is None or dark_obj > best_obj):  # dark_best is feasible
         best, best_hist, closest = dark_best, dark_hist, None
-    if prob.psi and best is not None and power_rounds and constrained == "socp":
+    if prob.psi and best is not None and power_rounds and constrained != "polish":
         best, best_hist = _power_rounds(prob, best, best_hist, log, power_rounds, constrained_iter, tol, socp_tol)
     if prob.psi and best is not None and beam_rounds:
         st = prob.state(best)
@@ -222,10 +222,15 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
 
 def _climb(prob: SlotProblem, x, log, constrained, fallback_iter, polish_iter, beam_rounds, tol, socp_tol):
     """The constrained ascent from a feasible x: QT steps with SOCPs (``"socp"``) or closed-form QT steps, then beam polishes (``"polish"``)."""
-    if constrained == "socp":
-        return ascend(prob, x, log, fallback_iter, tol, allow_socp=True, socp_tol=socp_tol)
-    x, hist = ascend(prob, x, log, polish_iter, tol, allow_socp=False)
-    return _beam_rounds(prob, x, prob.state(x), hist, log, max(beam_rounds, 1), tol)
+    if constrained in ("socp", "both"):
+        y, hist_y = ascend(prob, x, log, fallback_iter, tol, allow_socp=True, socp_tol=socp_tol)
+        if constrained == "socp":
+            return y, hist_y
+    z, hist = ascend(prob, x, log, polish_iter, tol, allow_socp=False)
+    z, hist = _beam_rounds(prob, z, prob.state(z), hist, log, max(beam_rounds, 1), tol)
+    if constrained == "both" and hist_y[-1] >= hist[-1]:
+        return y, hist_y
+    return z, hist
 
 
 def _equal_power_start(prob: SlotProblem):

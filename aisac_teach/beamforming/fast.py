@@ -100,6 +100,10 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
        polishes (:func:`_beam_rounds`), the receivers reset between them, each kept only if it
        gains.  ``power_rounds=0, beam_rounds=0`` give the result of steps 1-4 alone.
 
+    ``constrained`` (experimental, one of ``"socp"``, ``"both"``, ``"polish"``): how step 3 climbs
+    from phase 1's point and the equal-power start, and (``"polish"``) step 2's continuation at a
+    constraint (:func:`_climb`).
+
     ``rng`` (a ``numpy.random.Generator``; default ``default_rng(0)``) draws the
     dual search's random starts.  ``warm_start`` (opt-in): dual powers (K,) or (n, K), e.g.
     ``result.dual_powers`` of a neighbouring cell, added to the starts of the dual search
@@ -114,6 +118,8 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
     """
     from .dual import search_dual
 
+    if constrained not in _CLIMBS:
+        raise ValueError(f"constrained must be one of {_CLIMBS}, got {constrained!r}")
     log = Log()
     t0 = time.perf_counter()
     rng = np.random.default_rng(0) if rng is None else rng
@@ -220,8 +226,16 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
                         dual_powers=dual_powers, **certification(prob, log, best))
 
 
+#: How the constrained ascent climbs from phase 1's point (``solve_fast(constrained=...)``; experimental).
+_CLIMBS = ("socp", "both", "polish")
+
+
 def _climb(prob: SlotProblem, x, log, constrained, fallback_iter, polish_iter, beam_rounds, tol, socp_tol):
-    """The constrained ascent from a feasible x: QT steps with SOCPs (``"socp"``) or closed-form QT steps, then beam polishes (``"polish"``)."""
+    """The constrained ascent from a feasible x.
+
+    ``"socp"``: QT steps with SOCPs where a closed-form step breaks a constraint (``fallback_iter``);
+    ``"polish"``: closed-form QT steps, then beam polishes; ``"both"``: both, the better kept.
+    """
     if constrained in ("socp", "both"):
         y, hist_y = ascend(prob, x, log, fallback_iter, tol, allow_socp=True, socp_tol=socp_tol)
         if constrained == "socp":

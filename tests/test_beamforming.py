@@ -187,3 +187,23 @@ def test_fast_with_echo_qos_at_300_m_is_feasible_and_near_the_paper_method(model
     assert fast.feasible and m.feasible and np.all(m.sinr_sens > 0)
     paper = at.optimize_beamforming(sc, q, 1, "paper", outer_iter=2, w_iter=2, r_iter=1)
     assert fast.throughput >= 0.98 * paper.throughput
+
+
+def test_the_default_climb_keeps_the_better_of_the_socp_and_polished_ascents():
+    """h = 100 m, UE seed 4856, cell (15, 13), printed model, ul_qos="echo": the SOCP ascent
+    from phase 1 stops at 62.1 bit/s/Hz; the closed-form ascent with beam polishes trades echo
+    slack for DL rate and reaches 81.2 (audit_fast's generator, seed 23)."""
+    p = at.SystemParams.paper(altitude_m=100.0, ul_qos="echo", sensing_model="paper")
+    sc = at.Scenario.paper(seed=4856, params=p)
+    q = sc.position_of(15, 13)
+    prob = SlotProblem.at(sc, q, 1)
+    socp = bf.fast.solve_fast(prob, constrained="socp")
+    both = bf.fast.solve_fast(prob)  # the default, "both"
+    vals = []
+    for out in (socp, both):
+        m = at.evaluate(sc, q, prob.to_beams(out.x), 1)  # independent re-check
+        assert m.feasible and np.all(m.sinr_sens > 0)
+        vals.append(m.throughput)
+    assert vals[1] >= 1.2 * vals[0]
+    with pytest.raises(ValueError, match="constrained"):
+        bf.fast.solve_fast(prob, constrained="sdr")

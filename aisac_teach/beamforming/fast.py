@@ -69,7 +69,7 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
                fallback_iter: int = 60, tol: float = 1e-7, socp_tol: float = 1e-5,
                constrained_iter: int = 20, warm_start=None, n_polish: int = 6, dark: bool = True,
                equal_start: bool = True, power_rounds: int = 3, beam_rounds: int = 2,
-               constrained: str = "socp") -> MethodOutput:
+               constrained: str = "both") -> MethodOutput:
     """The fast optimiser: dual-uplink search, closed-form receivers, echo-aware polish, SOCP fallback.
 
     1. :func:`aisac_teach.beamforming.dual.search_dual` finds the best DL beams of the
@@ -100,9 +100,13 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
        polishes (:func:`_beam_rounds`), the receivers reset between them, each kept only if it
        gains.  ``power_rounds=0, beam_rounds=0`` give the result of steps 1-4 alone.
 
-    ``constrained`` (experimental, one of ``"socp"``, ``"both"``, ``"polish"``): how step 3 climbs
+    ``constrained`` (one of ``"both"``, the default, ``"socp"``, ``"polish"``): how step 3 climbs
     from phase 1's point and the equal-power start, and (``"polish"``) step 2's continuation at a
-    constraint (:func:`_climb`).
+    constraint (:func:`_climb`).  ``"both"`` runs the SOCP ascent and the closed-form ascent with
+    beam polishes and keeps the better: on 43 echo slots it was never below ``"socp"`` and 31 %
+    above it at one printed-model slot (h = 100 m, UE seed 4856, cell (15, 13): 62.09 -> 81.15
+    bit/s/Hz, echo slack traded for DL rate), at about 1.4x the CPU per echo slot; ``"socp"`` is
+    the faster, weaker choice and ``"polish"`` alone lost up to 40 %.
 
     ``rng`` (a ``numpy.random.Generator``; default ``default_rng(0)``) draws the
     dual search's random starts.  ``warm_start`` (opt-in): dual powers (K,) or (n, K), e.g.
@@ -141,7 +145,7 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
             blocked = log.blocked
             if blocked:
                 # a closed-form step would break (P1a) or the echo QoS: go on along the constraint
-                if constrained == "polish":  # (experimental)
+                if constrained == "polish":
                     x, hist = _beam_rounds(prob, x, prob.state(x), hist, log, beam_rounds, tol)
                 else:
                     x, more = ascend(prob, x, log, constrained_iter, tol, allow_socp=True, socp_tol=socp_tol)
@@ -226,7 +230,7 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
                         dual_powers=dual_powers, **certification(prob, log, best))
 
 
-#: How the constrained ascent climbs from phase 1's point (``solve_fast(constrained=...)``; experimental).
+#: How the constrained ascent climbs from phase 1's point (``solve_fast(constrained=...)``).
 _CLIMBS = ("socp", "both", "polish")
 
 

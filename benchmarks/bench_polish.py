@@ -6,8 +6,8 @@ Usage::
 
 The slots are those of ``benchmarks/audit_fast.py`` (random altitude 60-350 m, UE drop, cell,
 ``sensing_model`` paper or radar, ``ul_qos`` clean or echo; psi = 1).  On each, ``solve_fast``
-runs with ``beam_rounds=0`` (steps 1-5: dual search, QT polish, phase 1, power rounds) and with
-the default (the beam polish of :mod:`aisac_teach.beamforming.polish` where (P1a) or the echo
+runs with ``beam_rounds=0, constrained="socp"`` (steps 1-5 without any beam polish: dual search,
+QT polish, phase 1 with the SOCP ascent, power rounds) and with the default (the beam polish of :mod:`aisac_teach.beamforming.polish` where (P1a) or the echo
 QoS is near binding), both re-checked by :func:`aisac_teach.evaluate`.  Reported per sensing
 model and UL reading: how often the polish runs, the throughput ratio (with / without:
 min, median, max; slots above 1.02) and the median time per slot of each.
@@ -36,7 +36,7 @@ def run(s: dict) -> dict:
     sc, q = scenario(s)
     prob = SlotProblem.at(sc, q, 1)
     out = dict(s)
-    for name, kw in (("without", {"beam_rounds": 0}), ("with", {})):
+    for name, kw in (("without", {"beam_rounds": 0, "constrained": "socp"}), ("with", {})):
         t0 = time.perf_counter()
         res = solve_fast(prob, **kw)
         out[name + "_s"] = time.perf_counter() - t0
@@ -61,7 +61,7 @@ def main() -> int:
               f"without {r['without']}, with {r['with']} ({r['polishes']} polishes)", flush=True)
     lines = ["# What fast's beam polish buys (psi = 1)", "",
              f"`python benchmarks/bench_polish.py --slots {a.slots} --seed {a.seed}` on {platform.machine()}, "
-             f"{os.cpu_count()} CPUs, Python {platform.python_version()}. `solve_fast` with `beam_rounds=0` "
+             f"{os.cpu_count()} CPUs, Python {platform.python_version()}. `solve_fast` with `beam_rounds=0, constrained=\"socp\"` "
              "(without) and the default (with); throughputs re-checked by `aisac_teach.evaluate` (bit/s/Hz).", "",
              "| sensing_model | ul_qos | slots | polish accepted at | with / without: min | median | max | "
              "above 1.02 | median s without | median s with |",

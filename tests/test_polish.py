@@ -113,7 +113,7 @@ def test_psi_zero_is_refused():
 ])
 def test_fast_turns_directions_where_sensing_and_dl_floors_bind(ul_qos, altitude_m, seed, cell, before, after):
     sc, q, prob = slot(ul_qos=ul_qos, altitude_m=altitude_m, seed=seed, cell=cell)
-    old = solve_fast(prob, beam_rounds=0)
+    old = solve_fast(prob, beam_rounds=0, constrained="socp")  # no beam polish anywhere
     new = solve_fast(prob)
     thr_old = at.evaluate(sc, q, prob.to_beams(old.x), 1)
     thr_new = at.evaluate(sc, q, prob.to_beams(new.x), 1)

@@ -98,7 +98,8 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
        ascent from the best point (:func:`_power_rounds`), each kept only if it gains.
     6. With psi = 1, where (P1a) or the echo QoS is near binding, up to ``beam_rounds`` (2) beam
        polishes (:func:`_beam_rounds`), the receivers reset between them, each kept only if it
-       gains.  ``power_rounds=0, beam_rounds=0`` give the result of steps 1-4 alone.
+       gains.  ``power_rounds=0, beam_rounds=0, constrained="socp"`` give the result of steps 1-4
+       without any beam polish.
 
     ``constrained`` (one of ``"both"``, the default, ``"socp"``, ``"polish"``): how step 3 climbs
     from phase 1's point and the equal-power start, and (``"polish"``) step 2's continuation at a

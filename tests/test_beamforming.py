@@ -189,21 +189,40 @@ def test_fast_with_echo_qos_at_300_m_is_feasible_and_near_the_paper_method(model
     assert fast.throughput >= 0.98 * paper.throughput
 
 
-def test_the_default_climb_keeps_the_better_of_the_socp_and_polished_ascents():
-    """h = 100 m, UE seed 4856, cell (15, 13), printed model, ul_qos="echo": the SOCP ascent
-    from phase 1 stops at 62.1 bit/s/Hz; the closed-form ascent with beam polishes trades echo
-    slack for DL rate and reaches 81.2 (audit_fast's generator, seed 23)."""
-    p = at.SystemParams.paper(altitude_m=100.0, ul_qos="echo", sensing_model="paper")
-    sc = at.Scenario.paper(seed=4856, params=p)
-    q = sc.position_of(15, 13)
+def _quick_radar_drop0():
+    from aisac_teach.reproduce.settings import Settings, scenario_for
+
+    return scenario_for(Settings.quick(model={"sensing_model": "radar"}), 0)
+
+
+@pytest.mark.parametrize("case, gain", [
+    ("printed echo", 1.2),  # h = 100 m, UE seed 4856, cell (15, 13): 62.1 -> 81.2 bit/s/Hz
+    ("radar (9, 4)", 1.2),  # the quick preset's drop 0: 23.0 -> 36.4
+    ("radar (4, 4)", 1.0),  # no gain; comparing right after step 3 once ended 9.5 % below "socp" here
+])
+def test_the_default_climb_is_never_below_the_socp_climb_and_gains_where_the_polish_climb_wins(case, gain):
+    """Where no dual-search candidate meets every QoS, "both" (the default) adds the closed-form
+    climb with beam polishes to the SOCP climb from phase 1's point and keeps it only if it ends
+    above the SOCP climb's final point."""
+    if case == "printed echo":
+        sc = at.Scenario.paper(seed=4856, params=at.SystemParams.paper(altitude_m=100.0, ul_qos="echo",
+                                                                       sensing_model="paper"))
+        q = sc.position_of(15, 13)
+    else:
+        sc = _quick_radar_drop0()
+        q = sc.position_of(*(9, 4) if "(9, 4)" in case else (4, 4))
     prob = SlotProblem.at(sc, q, 1)
-    socp = bf.fast.solve_fast(prob, constrained="socp")
-    both = bf.fast.solve_fast(prob)  # the default, "both"
     vals = []
-    for out in (socp, both):
+    for constrained in ("socp", "both"):
+        out = bf.fast.solve_fast(prob, constrained=constrained)
         m = at.evaluate(sc, q, prob.to_beams(out.x), 1)  # independent re-check
         assert m.feasible and np.all(m.sinr_sens > 0)
         vals.append(m.throughput)
-    assert vals[1] >= 1.2 * vals[0]
+    assert vals[1] >= gain * vals[0] - 1e-9
+
+
+def test_an_unknown_climb_is_refused():
+    sc = at.Scenario.paper()
+    prob = SlotProblem.at(sc, sc.position_of(10, 10), 1)
     with pytest.raises(ValueError, match="constrained"):
         bf.fast.solve_fast(prob, constrained="sdr")

@@ -103,11 +103,13 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
 
     ``constrained`` (one of ``"both"``, the default, ``"socp"``, ``"polish"``): how step 3 climbs
     from phase 1's point and the equal-power start, and (``"polish"``) step 2's continuation at a
-    constraint (:func:`_climb`).  ``"both"`` runs the SOCP ascent and the closed-form ascent with
-    beam polishes and keeps the better: on 43 echo slots it was never below ``"socp"`` and 31 %
-    above it at one printed-model slot (h = 100 m, UE seed 4856, cell (15, 13): 62.09 -> 81.15
-    bit/s/Hz, echo slack traded for DL rate), at about 1.4x the CPU per echo slot; ``"socp"`` is
-    the faster, weaker choice and ``"polish"`` alone lost up to 40 %.
+    constraint (:func:`_climb`).  ``"both"`` is ``"socp"`` plus, from each start of step 3, the
+    closed-form ascent with beam polishes, whose point replaces the final one (after steps 5 and
+    6) where it is higher: never below ``"socp"`` by construction, and 31 % above it at a
+    printed-model echo slot (h = 100 m, UE seed 4856, cell (15, 13): 62.09 -> 81.15 bit/s/Hz,
+    echo slack traded for DL rate) and 58 % at a radar-model cell of the quick preset (drop 0,
+    cell (9, 4): 22.99 -> 36.40), for one more climb wherever step 3 runs; ``"polish"`` alone
+    lost up to 40 %.
 
     ``rng`` (a ``numpy.random.Generator``; default ``default_rng(0)``) draws the
     dual search's random starts.  ``warm_start`` (opt-in): dual powers (K,) or (n, K), e.g.
@@ -133,6 +135,7 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
     # optimum being converged: 8 iterations of it lost 2.2-2.7 % at 2 of 400 default psi = 1 cells
     found = search_dual(prob, rng, n_explore, n_local, warm_start=warm_start, flip_iter=15 if prob.psi else 8)
     best, best_obj, best_hist, seen, dual_powers = None, None, [], [], None
+    alternates = []  # constrained="both": the polished climbs of step 3, compared at the end
     any_blocked = False
 
     def polish(x):
@@ -198,15 +201,18 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
             start = update_receivers(prob, start)
         x0, ok = phase_one(prob, log, start=start)
         if ok:
-            best, best_hist = _climb(prob, x0, log, constrained, fallback_iter, polish_iter, beam_rounds, tol, socp_tol)
+            best, best_hist, alt = _climb(prob, x0, log, constrained, fallback_iter, polish_iter, beam_rounds, tol,
+                                          socp_tol)
             best_obj = best_hist[-1]  # the objective of the point returned
+            alternates += alt
         eq = _equal_power_start(prob) if equal_start and not log.certified else None
         if eq is not None:
             # phase 1 stops at the boundary of the floors it restores; the equal split along
             # directions chosen under the DL floors is often far inside the sensing floor (P1a)
             # when the DL optimum under-senses: a second start, sometimes a better basin
             log.notes.append("the equal-power beams (directions under the DL floors) meet every QoS: a second start")
-            x, hist = _climb(prob, eq, log, constrained, fallback_iter, polish_iter, beam_rounds, tol, socp_tol)
+            x, hist, alt = _climb(prob, eq, log, constrained, fallback_iter, polish_iter, beam_rounds, tol, socp_tol)
+            alternates += alt
             better, obj = _better(prob, x, best_obj)
             if better:
                 best, best_obj, best_hist, ok = x, obj, hist, True
@@ -226,6 +232,14 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
         st = prob.state(best)
         if _sensing_side_tight(prob, st):
             best, best_hist = _beam_rounds(prob, best, st, best_hist, log, beam_rounds, tol)
+    for z, z_hist in alternates:
+        # after steps 5 and 6, so "both" never ends below "socp" (comparing right after step 3 lost
+        # up to 9.5 % at radar-model cells of the quick preset, where the SOCP climb's point went
+        # further in the power and beam rounds)
+        better, _ = _better(prob, z, None if best is None else prob.state(best).objective_nats)
+        if better:
+            best, best_hist, closest = z, z_hist, None
+            log.notes.append("the closed-form climb with beam polishes from a phase-1 or equal-power start ended higher")
     log.wall_time_s = time.perf_counter() - t0
     return MethodOutput(x=best, history_nats=best_hist, log=log, closest=closest, recovery=RECOVERY,
                         dual_powers=dual_powers, **certification(prob, log, best))
@@ -236,20 +250,25 @@ _CLIMBS = ("socp", "both", "polish")
 
 
 def _climb(prob: SlotProblem, x, log, constrained, fallback_iter, polish_iter, beam_rounds, tol, socp_tol):
-    """The constrained ascent from a feasible x.
+    """The constrained ascent from a feasible x: ``(point, history, alternates)``.
 
     ``"socp"``: QT steps with SOCPs where a closed-form step breaks a constraint (``fallback_iter``);
-    ``"polish"``: closed-form QT steps, then beam polishes; ``"both"``: both, the better kept.
+    ``"polish"``: closed-form QT steps, then beam polishes; ``"both"``: the SOCP climb's point, and
+    the polish climb's as the one alternate (``[(point, history)]``), which :func:`solve_fast`
+    compares with its final point, after the power and beam rounds that follow the SOCP climb.
     """
-    if constrained in ("socp", "both"):
-        y, hist_y = ascend(prob, x, log, fallback_iter, tol, allow_socp=True, socp_tol=socp_tol)
-        if constrained == "socp":
-            return y, hist_y
+    if constrained == "polish":
+        z, hist = _polish_climb(prob, x, log, polish_iter, beam_rounds, tol)
+        return z, hist, []
+    y, hist_y = ascend(prob, x, log, fallback_iter, tol, allow_socp=True, socp_tol=socp_tol)
+    alternates = [_polish_climb(prob, x, log, polish_iter, beam_rounds, tol)] if constrained == "both" else []
+    return y, hist_y, alternates
+
+
+def _polish_climb(prob: SlotProblem, x, log, polish_iter, beam_rounds, tol):
+    """Closed-form QT steps from x (they stop where one would break a constraint), then beam polishes."""
     z, hist = ascend(prob, x, log, polish_iter, tol, allow_socp=False)
-    z, hist = _beam_rounds(prob, z, prob.state(z), hist, log, max(beam_rounds, 1), tol)
-    if constrained == "both" and hist_y[-1] >= hist[-1]:
-        return y, hist_y
-    return z, hist
+    return _beam_rounds(prob, z, prob.state(z), hist, log, max(beam_rounds, 1), tol)
 
 
 def _equal_power_start(prob: SlotProblem):

@@ -13,7 +13,8 @@ Layout of this package (the algorithm layer; it imports only the model modules):
   the methods, each ``method(prob, *, rng, **options) -> MethodOutput``;
 * :mod:`.global_opt`: the certified psi = 0 optimum (``"global"``), the exact psi = 0 QoS test;
 * :mod:`.result`: :class:`MethodOutput`, :class:`BeamformingResult`, :func:`build_result`;
-* :mod:`.baselines`: the benchmark beamformers of Fig. 8 (:mod:`.equal_power`: the equal-power search).
+* :mod:`.baselines`: the benchmark beamformers of Fig. 8 (:mod:`.equal_power`: the equal-power search);
+* :mod:`.blas`: one BLAS thread inside every slot optimisation (the same beams on every machine).
 
 Adding a method: write ``def mine(prob, *, rng, **options) -> MethodOutput`` and add
 ``METHODS["mine"] = mine``; :func:`optimize_beamforming`, the rate maps and the command line
@@ -30,6 +31,7 @@ from ..channels import channels
 from ..geometry import Scenario
 from ..params import _check_psi
 from .baselines import BASELINES, baseline_beamforming
+from .blas import single_blas_thread
 from .fast import solve_fast
 from .global_opt import solve_certified
 from .qos import psi0_rescue
@@ -82,6 +84,7 @@ def check_method(method) -> str:
     return method
 
 
+@single_blas_thread
 def optimize_beamforming(
     scenario: Scenario,
     q,

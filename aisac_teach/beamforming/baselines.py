@@ -10,6 +10,7 @@ from ..channels import channels
 from ..geometry import Scenario
 from ..metrics import Beams, evaluate_channels
 from ..params import _check_psi
+from .blas import single_blas_thread
 from .equal_power import _beams as split_beams, equal_power_beams
 from .result import BeamformingResult
 
@@ -84,6 +85,7 @@ BASELINES: dict = {
 }
 
 
+@single_blas_thread
 def baseline_beamforming(scenario: Scenario, q, psi: int, kind: str, *, reference: Beams | None = None,
                          seed: int = 0) -> BeamformingResult:
     """The benchmark beamformers of Fig. 8, evaluated by the model (never raises on infeasibility: check ``.feasible``).

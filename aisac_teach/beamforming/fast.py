@@ -53,6 +53,7 @@ import time
 
 import numpy as np
 
+from .blas import single_blas_thread
 from .problem import SlotProblem
 from .result import MethodOutput, certification
 from .feasibility import phase_one
@@ -65,6 +66,7 @@ __all__ = ["solve_fast"]
 RECOVERY = "none needed: beams are optimised as vectors"
 
 
+@single_blas_thread
 def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: int = 24, polish_iter: int = 40,
                fallback_iter: int = 60, tol: float = 1e-7, socp_tol: float = 1e-5,
                constrained_iter: int = 20, warm_start=None, n_polish: int = 6, dark: bool = True,
@@ -232,13 +234,14 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
         st = prob.state(best)
         if _sensing_side_tight(prob, st):
             best, best_hist = _beam_rounds(prob, best, st, best_hist, log, beam_rounds, tol)
+    final_obj = None if best is None or not alternates else prob.state(best).objective_nats
     for z, z_hist in alternates:
         # after steps 5 and 6, so "both" never ends below "socp" (comparing right after step 3 lost
         # up to 9.5 % at radar-model cells of the quick preset, where the SOCP climb's point went
         # further in the power and beam rounds)
-        better, _ = _better(prob, z, None if best is None else prob.state(best).objective_nats)
+        better, obj = _better(prob, z, final_obj)
         if better:
-            best, best_hist, closest = z, z_hist, None
+            best, best_hist, closest, final_obj = z, z_hist, None, obj
             log.notes.append("the closed-form climb with beam polishes from a phase-1 or equal-power start ended higher")
     log.wall_time_s = time.perf_counter() - t0
     return MethodOutput(x=best, history_nats=best_hist, log=log, closest=closest, recovery=RECOVERY,

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .blas import single_blas_thread
 from .problem import SlotProblem, VectorBeams
 
 __all__ = ["beam_polish"]
@@ -138,6 +139,7 @@ class _BeamModel:
         return obj, grads[M], np.concatenate(cons), grads[:M]
 
 
+@single_blas_thread
 def beam_polish(prob: SlotProblem, x: VectorBeams, max_iter: int = 400, tol: float = 1e-7, ftol: float = 1e-10,
                 state=None, patience: int = 150):
     """x polished by SLSQP on all beams (exact gradients, V and U fixed): ``(beams, objective_nats)``, or None.

@@ -7,10 +7,12 @@ Usage::
 The slots are those of ``benchmarks/audit_fast.py`` (random altitude 60-350 m, UE drop, cell,
 ``sensing_model`` paper or radar, ``ul_qos`` clean or echo; psi = 1).  On each, ``solve_fast``
 runs with ``beam_rounds=0, constrained="socp"`` (steps 1-5 without any beam polish: dual search,
-QT polish, phase 1 with the SOCP ascent, power rounds) and with the default (the beam polish of :mod:`aisac_teach.beamforming.polish` where (P1a) or the echo
-QoS is near binding), both re-checked by :func:`aisac_teach.evaluate`.  Reported per sensing
-model and UL reading: how often the polish runs, the throughput ratio (with / without:
-min, median, max; slots above 1.02) and the median time per slot of each.
+QT polish, phase 1 with the SOCP ascent, power rounds) and with the default (the beam polish
+of :mod:`aisac_teach.beamforming.polish` where (P1a) or the echo QoS is near binding, and
+``constrained="both"``'s polished climb from each start of step 3), both re-checked by
+:func:`aisac_teach.evaluate`.  Reported per sensing model and UL reading: how often the
+polish runs, the throughput ratio (with / without: min, median, max; slots above 1.02) and
+the median time per slot of each.
 """
 
 from __future__ import annotations

@@ -14,7 +14,7 @@ Layout of this package (the algorithm layer; it imports only the model modules):
 * :mod:`.global_opt`: the certified psi = 0 optimum (``"global"``), the exact psi = 0 QoS test;
 * :mod:`.result`: :class:`MethodOutput`, :class:`BeamformingResult`, :func:`build_result`;
 * :mod:`.baselines`: the benchmark beamformers of Fig. 8 (:mod:`.equal_power`: the equal-power search);
-* :mod:`.blas`: one BLAS thread inside every slot optimisation (the same beams on every machine).
+* :mod:`.blas`: one BLAS thread inside every slot optimisation (beams that do not depend on the number of cores).
 
 Adding a method: write ``def mine(prob, *, rng, **options) -> MethodOutput`` and add
 ``METHODS["mine"] = mine``; :func:`optimize_beamforming`, the rate maps and the command line

@@ -1,4 +1,4 @@
-"""One BLAS thread inside every slot optimisation: the same beams on every machine.
+"""One BLAS thread inside every slot optimisation: beams that do not depend on the number of cores.
 
 A multi-threaded BLAS (OpenBLAS splits a large enough product across threads) sums in
 another order than one thread, and the iterative methods amplify the last-bit
@@ -8,9 +8,11 @@ where one thread found 35.35 nats (``tests/test_blas.py``), so the same call gav
 beams on a machine with other cores, or in a process where a rate map had limited BLAS
 before (the cause of a test that failed in the full suite only).  Rate-map cells always
 ran with one thread (:func:`aisac_teach.reproduce.cells.one_blas_thread`); now every call
-of :func:`aisac_teach.optimize_beamforming`, :func:`~aisac_teach.beamforming.fast.solve_fast`
-and :func:`~aisac_teach.beamforming.polish.beam_polish` does.  The slot problems are small
-(Q = 12 antennas): a second thread mostly spins (it doubled the CPU time of echo slots).
+of :func:`aisac_teach.optimize_beamforming`, :func:`aisac_teach.baseline_beamforming`,
+:func:`~aisac_teach.beamforming.fast.solve_fast` and
+:func:`~aisac_teach.beamforming.polish.beam_polish` does.  The slot problems are small
+(Q = 12 antennas): a second thread mostly spins (with it, echo slots took 1.5-2.3 times the CPU
+time of one thread, side by side under load).
 """
 
 from __future__ import annotations

@@ -73,14 +73,16 @@ def test_fig7_tiny_shares_maps_and_dp_bounds(tmp_path):
 def test_interrupted_rate_map_resumes(tmp_path):
     sc = E.scenario_for(E.Settings.tiny(), 0)
     CALLS.update(n=0, limit=5)
-    ex = E.Executor(jobs=1, cache_dir=tmp_path, progress=False, flush_s=0.0)
-    with pytest.raises(KeyboardInterrupt):
-        ex.rate_map(sc, 0, backend=flaky_rate)
-    CALLS.update(n=0, limit=math.inf)
-    resumed = ex.rate_map(sc, 0, backend=flaky_rate)
+    # closed by ``with``: an open Executor keeps the whole process at one BLAS thread
+    with E.Executor(jobs=1, cache_dir=tmp_path, progress=False, flush_s=0.0) as ex:
+        with pytest.raises(KeyboardInterrupt):
+            ex.rate_map(sc, 0, backend=flaky_rate)
+        CALLS.update(n=0, limit=math.inf)
+        resumed = ex.rate_map(sc, 0, backend=flaky_rate)
     n = sc.params.grid_n
     assert CALLS["n"] == n * n - 5  # the five finished cells were not recomputed
-    fresh = E.Executor(jobs=1, cache_dir=None, progress=False).rate_map(sc, 0)
+    with E.Executor(jobs=1, cache_dir=None, progress=False) as ex:
+        fresh = ex.rate_map(sc, 0)
     np.testing.assert_array_equal(resumed, fresh)
 
 

@@ -41,6 +41,11 @@ from safegrade import master as sg_master  # noqa: E402  (course.py put assignme
 from safegrade import sandbox as sg_sandbox  # noqa: E402
 from safegrade import wire  # noqa: E402
 
+# Run alone (scripts/test runs the "serial" tests after the parallel ones): these tests time the
+# grader's limits. Beside another test worker on two cores, the looping notebook was stopped by its
+# CPU-time limit (wall + 1 s) before the grader's wall budget ran out: "stopped", not "timed out".
+pytestmark = pytest.mark.serial
+
 NAME = "a3_trajectories"
 MARKER = "redteam-" + secrets.token_hex(6)
 BWRAP_REASON = sg_sandbox.probe("bwrap")

@@ -42,8 +42,7 @@ from safegrade import sandbox as sg_sandbox  # noqa: E402
 from safegrade import wire  # noqa: E402
 
 # Run alone (scripts/test runs the "serial" tests after the parallel ones): these tests time the
-# grader's limits. Beside another test worker on two cores, the looping notebook was stopped by its
-# CPU-time limit (wall + 1 s) before the grader's wall budget ran out: "stopped", not "timed out".
+# grader's limits, and a machine shared with another test worker stretches what they time.
 pytestmark = pytest.mark.serial
 
 NAME = "a3_trajectories"

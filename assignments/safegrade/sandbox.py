@@ -62,7 +62,7 @@ class Limits:
     """Limits of one submission's sandbox."""
 
     wall_s: float = 300.0  # waiting for the notebook's process: executing it plus answering all tests' calls
-    cpu_s: float | None = None  # per process; default: wall_s
+    cpu_s: float | None = None  # per process; default: 2 wall_s + 1 (_preexec says why)
     memory_mb: int = 2048  # address space per process (RLIMIT_AS)
     max_procs: int = 64  # processes and threads of the student's user id (RLIMIT_NPROC)
     file_mb: int = 64  # largest file the student may write (RLIMIT_FSIZE)
@@ -76,7 +76,7 @@ class Limits:
             if not lo <= v <= hi:  # (NaN fails too)
                 raise ValueError(f"Limits.{name} must be in [{lo:g}, {hi:g}], got {v!r}")
         if self.cpu_s is not None and not 1.0 <= self.cpu_s <= 86400.0:
-            raise ValueError(f"Limits.cpu_s must be in [1, 86400] (or None for wall_s), got {self.cpu_s!r}")
+            raise ValueError(f"Limits.cpu_s must be in [1, 86400] (or None for 2 wall_s + 1), got {self.cpu_s!r}")
 
 
 WARNINGS = {
@@ -137,12 +137,14 @@ def bwrap_argv(limits: Limits, binds: list[tuple[str, str]], env: dict, as_root:
     for f in ("/etc/ld.so.cache", "/etc/localtime", "/etc/nsswitch.conf"):
         if os.path.exists(f):
             a += ["--ro-bind", f, f]
-    done = {"/usr", "/etc"}
-    for src, dest in binds:
-        a += _ancestors_dirs(dest, done) + ["--ro-bind", src, dest]
     a += ["--proc", "/proc", "--dev", "/dev",
           "--size", str(limits.tmpfs_mb << 20), "--perms", "1777", "--tmpfs", "/tmp",
           "--perms", "0777", "--dir", _WORK]
+    # the binds after the tmpfs, or it would hide those under /tmp (a venv or a clone there: the
+    # interpreter was then missing and the probe found bwrap unusable)
+    done = {"/usr", "/etc", "/tmp", _WORK}
+    for src, dest in binds:
+        a += _ancestors_dirs(dest, done) + ["--ro-bind", src, dest]
     for src, name in work_files:  # after the tmpfs, or it would hide them
         a += ["--ro-bind", src, f"{_WORK}/{name}"]
     a += ["--clearenv"]
@@ -356,7 +358,12 @@ class Session:
     # -- limits, applied in the child before exec (inherited by everything it starts) --
     def _preexec(self):  # pragma: no cover - runs in the child
         lim = self.limits
-        cpu = int(lim.cpu_s or lim.wall_s) + 1
+        # A backstop that must not end a notebook before the wall budget does: the grader's own
+        # reference computations (the master's context) run beside the notebook and are not charged
+        # to the budget, so a looping notebook spent wall_s + 1 s of CPU time before the budget ran
+        # out (a3_trajectories on a slow machine: "stopped by SIGXCPU", not "timed out"). Twice the
+        # budget leaves the grader as long again.
+        cpu = int(lim.cpu_s) + 1 if lim.cpu_s else 2 * int(lim.wall_s) + 1
         resource.setrlimit(resource.RLIMIT_CPU, (cpu, cpu + 5))
         mem = lim.memory_mb << 20
         resource.setrlimit(resource.RLIMIT_AS, (mem, mem))

@@ -1,0 +1,154 @@
+"""Where ``method="fast"`` spends its time: the share of each stage, per kind of slot, from cProfile.
+
+Usage::
+
+    python benchmarks/profile_fast.py [--slots 40] [--seed 0] [--kinds psi0,clean,echo] [--out FILE.md]
+
+The slots are those of ``bench_beamforming.py`` (altitudes 60-350 m, random UE drops and cells,
+calibrated and printed thresholds), split by kind: ``psi0`` (psi = 0, either ``ul_qos``),
+``clean`` and ``echo`` (psi = 1 with that ``ul_qos``); the first ``--slots`` of each kind run.
+Each slot runs twice in this process, one run right after the other: unprofiled (the median wall
+time per slot) and under cProfile, which reports for every stage of :func:`aisac_teach.beamforming.fast.solve_fast`
+its calls and cumulative time per slot and its share of the profiled total.  Stages nest
+(a stage marked "·" runs inside the one above it: the dual search holds the interior point, the
+QT ascent holds SOCP steps, which hold Clarabel; the climbs hold ascents), so shares do not add
+up to 100 %; cProfile slows numpy-bound Python code more than solver calls,
+so read shares as "where to look", and time a change with ``bench_beamforming.py``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import os
+import platform
+import pstats
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_beamforming import make_slots  # noqa: E402  (the same slots as the speed benchmark)
+
+import aisac_teach as at  # noqa: E402
+
+#: (label, module path under aisac_teach/ or a library's, function name): the stages reported.
+STAGES = (
+    ("solve_fast (all)", "beamforming/fast.py", "solve_fast"),
+    ("dual search", "beamforming/dual.py", "search_dual"),
+    ("· interior point", "beamforming/dual.py", "_interior_point"),
+    ("· · derivatives", "beamforming/dual.py", "_lagrangian_derivs"),
+    ("· repair of explored points", "beamforming/dual.py", "_repair"),
+    ("· SINR terms (interior point and repair)", "beamforming/dual.py", "_sinr_terms"),
+    ("receivers (V, U closed forms)", "beamforming/steps.py", "update_receivers"),
+    ("QT ascent (closed-form and SOCP steps)", "beamforming/steps.py", "ascend"),
+    ("· SOCP steps", "beamforming/steps.py", "socp_wstep"),
+    ("· · Clarabel solve", "", "'solve' of 'builtins.DefaultSolver'"),
+    ("constrained climbs from phase 1 / equal power", "beamforming/fast.py", "_climb"),
+    ("phase 1", "beamforming/feasibility.py", "phase_one"),
+    ("dark starts (echo QoS)", "beamforming/dark.py", "dark_starts"),
+    ("power rounds", "beamforming/fast.py", "_power_rounds"),
+    ("beam polish (SLSQP)", "beamforming/polish.py", "beam_polish"),
+    ("slot state and constraint checks", "beamforming/problem.py", "state"),
+)
+
+KINDS = {"psi0": (0, None), "clean": (1, "clean"), "echo": (1, "echo")}
+
+
+def scenario_of(slot):
+    kw = dict(altitude_m=slot["altitude_m"], ul_qos=slot["ul_qos"])
+    if slot["literal_thresholds"]:
+        kw.update(sinr_dl_min_db=0.3, sinr_ul_min_db=0.3)
+    sc = at.Scenario.paper(seed=slot["ue_seed"], params=at.SystemParams.paper(**kw))
+    return sc, sc.position_of(*slot["cell"])
+
+
+def run(slots, psi, prof=None):
+    """Each slot unprofiled (its wall time is returned), then again under ``prof`` right after it.
+
+    Adjacent runs of the same slot see the same machine: on a shared machine whose speed drifts,
+    separate passes gave an unprofiled median above the profiled one.
+    """
+    walls = []
+    for s in slots:
+        sc, q = scenario_of(s)
+        t0 = time.perf_counter()
+        at.optimize_beamforming(sc, q, psi, "fast", allow_infeasible=True)
+        walls.append(time.perf_counter() - t0)
+        if prof is not None:
+            prof.enable()
+            at.optimize_beamforming(sc, q, psi, "fast", allow_infeasible=True)
+            prof.disable()
+    return walls
+
+
+def cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "CPU unknown"
+
+
+def stage_rows(stats: pstats.Stats, n_slots: int):
+    total = None
+    rows = []
+    for label, path, func in STAGES:
+        calls, cum = 0, 0.0
+        for (file, _line, name), (_cc, nc, _tt, ct, _callers) in stats.stats.items():
+            if (file.endswith(path) and name == func) if path else func in name:  # "": a built-in method
+                calls, cum = calls + nc, cum + ct
+        if total is None:
+            total = cum
+        if calls:
+            rows.append((label, calls / n_slots, 1e3 * cum / n_slots, 100.0 * cum / total))
+    return rows
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--slots", type=int, default=40, help="slots per kind (default 40)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--kinds", default="psi0,clean,echo", help=f"comma-separated, of {', '.join(KINDS)}")
+    ap.add_argument("--out", default=None, help="also write the report to this markdown file")
+    args = ap.parse_args(argv)
+    kinds = [k for k in args.kinds.split(",") if k]
+    bad = [k for k in kinds if k not in KINDS]
+    if bad or not kinds:
+        ap.error(f"--kinds must be a comma-separated list of {', '.join(KINDS)}, got {args.kinds!r}")
+    if args.slots < 1:
+        ap.error(f"--slots must be a positive integer, got {args.slots}")
+    pool = make_slots(12 * args.slots, args.seed)
+    lines = ["# Where fast spends its time", "",
+             f"`python benchmarks/profile_fast.py {' '.join(argv if argv is not None else sys.argv[1:])}` on "
+             f"{platform.machine()}, {cpu_model()}, {os.cpu_count()} CPUs, Python {platform.python_version()}, "
+             f"aisac_teach {at.__version__}. Shares are of the profiled `solve_fast` time; stages nest.", ""]
+    for kind in kinds:
+        psi, ul_qos = KINDS[kind]
+        slots = [s for s in pool if ul_qos is None or s["ul_qos"] == ul_qos][: args.slots]
+        run(slots[:1], psi)  # warm-up: imports, first solver calls
+        prof = cProfile.Profile()
+        walls = run(slots, psi, prof)
+        rows = stage_rows(pstats.Stats(prof), len(slots))
+        lines += [f"## {kind}: psi = {psi}" + (f", ul_qos = {ul_qos}" if ul_qos else ""), "",
+                  f"{len(slots)} slots; unprofiled median {1e3 * statistics.median(walls):.1f} ms per slot "
+                  f"(max {max(walls):.2f} s); profiled {rows[0][2]:.1f} ms per slot.", "",
+                  "| stage | calls per slot | ms per slot (profiled) | share |", "| --- | --- | --- | --- |"]
+        lines += [f"| {label} | {calls:.1f} | {ms:.1f} | {share:.0f} % |" for label, calls, ms, share in rows]
+        lines.append("")
+        print("\n".join(lines[-(len(rows) + 6):]), flush=True)
+    load = np.round(os.getloadavg()[0], 1)
+    lines.append(f"Load average (1 min) at the end: {load}.")
+    if args.out:
+        Path(args.out).write_text("\n".join(lines) + "\n")
+        print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

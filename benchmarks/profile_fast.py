@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_beamforming import make_slots  # noqa: E402  (the same slots as the speed benchmark)
+from bench_beamforming import WORKER, make_slots  # noqa: E402  (the same slots as the speed benchmark)
 
 import aisac_teach as at  # noqa: E402
 
@@ -58,12 +58,9 @@ STAGES = (
 KINDS = {"psi0": (0, None), "clean": (1, "clean"), "echo": (1, "echo")}
 
 
-def scenario_of(slot):
-    kw = dict(altitude_m=slot["altitude_m"], ul_qos=slot["ul_qos"])
-    if slot["literal_thresholds"]:
-        kw.update(sinr_dl_min_db=0.3, sinr_ul_min_db=0.3)
-    sc = at.Scenario.paper(seed=slot["ue_seed"], params=at.SystemParams.paper(**kw))
-    return sc, sc.position_of(*slot["cell"])
+_WORKER: dict = {"__name__": "bench_worker"}
+exec(WORKER, _WORKER)
+scenario_of = _WORKER["make"]  # (scenario, UAV position) of a slot, as the speed benchmark builds it
 
 
 def run(slots, psi, prof=None):

@@ -36,6 +36,8 @@ ROOT = Path(__file__).resolve().parent.parent
 DATA = ROOT / "book" / "data"
 BOOK_MAPS = DATA / "rate_maps_default.npz"
 SCRIPTS = Path(__file__).resolve().parent
+if str(SCRIPTS) not in sys.path:  # imported (tests), not run: make_claims_data is a sibling
+    sys.path.insert(0, str(SCRIPTS))
 
 
 def claims_files() -> list[Path]:
@@ -61,14 +63,13 @@ def book_maps_stale() -> bool:
 
     if not BOOK_MAPS.exists():
         return True
-    stored = np.load(BOOK_MAPS)
     sc = at.Scenario.paper()
-    return any(str(stored[f"key_psi{psi}"]) != at.rate_map_key(sc, psi, str(stored["method"])) for psi in (0, 1))
+    with np.load(BOOK_MAPS) as stored:
+        return any(str(stored[f"key_psi{psi}"]) != at.rate_map_key(sc, psi, str(stored["method"])) for psi in (0, 1))
 
 
 def claims_stale(path: Path) -> bool:
     """The claims chapter's test, and the figures' code key: the stored keys of ``path`` against today's."""
-    sys.path.insert(0, str(SCRIPTS))
     from make_claims_data import stale_keys
 
     from aisac_teach.reproduce import experiments as E
@@ -98,7 +99,8 @@ def claims_table(path: Path) -> dict:
 
 def shown(cmd: list[str]) -> str:
     """A command as one would type it from the project root."""
-    return " ".join(["python", str(Path(cmd[1]).relative_to(ROOT))] + cmd[2:])
+    script = Path(cmd[1])
+    return " ".join(["python", str(script.relative_to(ROOT)) if script.is_relative_to(ROOT) else cmd[1]] + cmd[2:])
 
 
 def run(label: str, cmd: list[str]) -> float:
@@ -128,10 +130,14 @@ def main(argv=None) -> int:
         return 0
     before = {p.name: claims_table(p) for p in claims_files()}
     times = []
+    steps.append(("every chapter", [sys.executable, str(SCRIPTS / "run_notebooks.py"), "--jobs", str(args.jobs)]))
     for label, cmd in steps:
-        times.append((label, run(label, cmd)))
-    times.append(("every chapter", run("every chapter", [sys.executable, str(SCRIPTS / "run_notebooks.py"),
-                                                         "--jobs", str(args.jobs)])))
+        try:
+            times.append((label, run(label, cmd)))
+        except subprocess.CalledProcessError as err:
+            print(f"regenerate.py: {label} failed (exit code {err.returncode}); the steps before it are done: "
+                  f"{', '.join(done for done, _ in times) or 'none'}", file=sys.stderr)
+            return 1
     print("\n== seconds per step")
     for label, seconds in times:
         print(f"{label}: {seconds:.0f} s")

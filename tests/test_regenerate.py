@@ -16,9 +16,7 @@ ROOT = Path(__file__).resolve().parent.parent
 
 @pytest.fixture(scope="module")
 def regen():
-    path = ROOT / "scripts" / "regenerate.py"
-    if str(path.parent) not in sys.path:  # it imports its sibling make_claims_data.py
-        sys.path.insert(0, str(path.parent))
+    path = ROOT / "scripts" / "regenerate.py"  # it puts scripts/ on sys.path for its sibling make_claims_data
     spec = importlib.util.spec_from_file_location("regenerate_for_test", path)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
@@ -62,3 +60,13 @@ def test_jobs_must_be_positive(regen, capsys):
     with pytest.raises(SystemExit):
         regen.main(["--check", "--jobs", "0"])
     assert "--jobs must be a positive integer, got 0" in capsys.readouterr().err
+
+
+def test_a_failing_step_stops_the_run_and_says_which(regen, monkeypatch, capsys):
+    ok = [sys.executable, "-c", "pass"]
+    fail = [sys.executable, "-c", "raise SystemExit(3)"]
+    monkeypatch.setattr(regen, "plan", lambda everything, jobs: [("first.json", ok), ("second.json", fail)])
+    monkeypatch.setattr(regen, "SCRIPTS", Path("/nonexistent"))  # the chapters' step would fail too: never reached
+    assert regen.main(["--jobs", "1"]) == 1
+    err = capsys.readouterr().err
+    assert "second.json failed (exit code 3); the steps before it are done: first.json" in err

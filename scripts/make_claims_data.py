@@ -60,6 +60,13 @@ def stale_keys(settings) -> dict:
             "figures": hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode()).hexdigest()}
 
 
+def settings_for(preset: str, drops: int, method: str, model: dict):
+    """The run's :class:`~aisac_teach.reproduce.experiments.Settings` (here and in ``regenerate.py``)."""
+    from aisac_teach.reproduce import experiments as E
+
+    return getattr(E.Settings, preset)(drops=drops, method=method).with_model(model)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--name", required=True, help="model label: printed, radar, ... (file claims_<preset>_<name>.json)")
@@ -78,8 +85,7 @@ def main(argv=None) -> int:
     from aisac_teach.reproduce.settings import parse_set
 
     try:
-        settings = getattr(E.Settings, args.preset)(drops=args.drops, method=args.method).with_model(
-            parse_set(args.set_))
+        settings = settings_for(args.preset, args.drops, args.method, parse_set(args.set_))
     except ValueError as err:
         print(f"make_claims_data: error: {err}", file=sys.stderr)
         return 2

@@ -70,13 +70,10 @@ def book_maps_stale() -> bool:
 
 def claims_stale(path: Path) -> bool:
     """The claims chapter's test, and the figures' code key: the stored keys of ``path`` against today's."""
-    from make_claims_data import stale_keys
-
-    from aisac_teach.reproduce import experiments as E
+    from make_claims_data import settings_for, stale_keys
 
     doc = json.loads(path.read_text())
-    settings = getattr(E.Settings, doc["preset"])(drops=doc["drops"], method=doc["method"]).with_model(doc["model"])
-    return doc["keys"] != stale_keys(settings)
+    return doc["keys"] != stale_keys(settings_for(doc["preset"], doc["drops"], doc["method"], doc["model"]))
 
 
 def plan(everything: bool, jobs: int) -> list[tuple[str, list[str]]]:

@@ -8,7 +8,6 @@ from pathlib import Path
 import pytest
 
 from aisac_teach.reproduce import cachekey
-from aisac_teach.reproduce import experiments as E
 from aisac_teach.reproduce.settings import parse_set
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -28,6 +27,8 @@ def _option(cmd, name):
 
 
 def test_each_claims_command_recomputes_the_settings_the_file_was_stored_with(regen):
+    from make_claims_data import settings_for  # on sys.path since regenerate.py was imported
+
     files = regen.claims_files()
     assert {p.name for p in files} >= {"claims_quick_printed.json", "claims_quick_radar.json"}
     assert files[0].name.endswith("_printed.json")  # the chapter's reference model first
@@ -35,8 +36,7 @@ def test_each_claims_command_recomputes_the_settings_the_file_was_stored_with(re
         doc = json.loads(path.read_text())
         cmd = regen.claims_command(path, jobs=3)
         (preset,), (drops,), (method,) = _option(cmd, "--preset"), _option(cmd, "--drops"), _option(cmd, "--method")
-        settings = getattr(E.Settings, preset)(drops=int(drops), method=method).with_model(
-            parse_set(_option(cmd, "--set")))
+        settings = settings_for(preset, int(drops), method, parse_set(_option(cmd, "--set")))
         assert settings.to_dict() == doc["settings"], path.name
         assert _option(cmd, "--name") == [doc["name"]] and _option(cmd, "--jobs") == ["3"]
 

@@ -336,6 +336,21 @@ def test_stalling_submissions_end_at_the_limit(gen, tmp_path):
     assert "skipped 3 submission(s)" in r2.stdout, r2.stdout
 
 
+def test_bwrap_runs_a_python_reached_through_a_symlinked_folder(tmp_path):
+    """The sandbox binds real paths only: a venv reached by a symlink (here under /tmp, which the sandbox
+    replaces by its own tmpfs) must still start inside, or the grader finds bwrap unusable and falls back."""
+    if BWRAP_REASON is not None:
+        pytest.skip(f"bwrap unusable here: {BWRAP_REASON}")
+    link = tmp_path / "env-link"
+    link.symlink_to(os.path.realpath(sys.prefix), target_is_directory=True)
+    python = link / "bin" / Path(sys.executable).name
+    code = (f"import sys; sys.path.insert(0, {str(ROOT / 'assignments')!r}); from safegrade import sandbox; "
+            "print(sandbox.probe('bwrap'))")
+    r = subprocess.run([str(python), "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert r.stdout.strip() == "None", r.stdout
+
+
 @pytest.mark.parametrize("kind", ["unshare", "rlimit"])
 def test_fallback_sandboxes_grade_and_say_so(gen, tmp_path, kind):
     if sg_sandbox.probe(kind) is not None:

@@ -99,6 +99,17 @@ def _python_paths() -> list[str]:
     return out
 
 
+def _interpreter() -> str:
+    """The grader's interpreter by a path that exists inside the sandbox, which binds only real paths.
+
+    Its folder resolved, its name kept: a venv reached through a symlink (``/tmp/clone/.venv ->
+    /work/env``) is bound at ``/work/env``, where ``/tmp/clone`` is missing.  The name itself stays
+    unresolved, since a venv's ``python`` is a symlink to the base interpreter, and Python finds its
+    venv (``pyvenv.cfg``) from the path it was started by.
+    """
+    return os.path.join(os.path.realpath(os.path.dirname(sys.executable)), os.path.basename(sys.executable))
+
+
 def _package_dir() -> Path:
     import importlib.util
 
@@ -154,7 +165,7 @@ def bwrap_argv(limits: Limits, binds: list[tuple[str, str]], env: dict, as_root:
 
 
 def _sandbox_env(token: str, home: str) -> dict:
-    venv_bin = str(Path(sys.prefix) / "bin")
+    venv_bin = os.path.join(os.path.realpath(sys.prefix), "bin")
     return {
         "PATH": f"{venv_bin}:/usr/local/bin:/usr/bin:/bin", "HOME": home, "USER": "student", "LOGNAME": "student",
         "LANG": "C.UTF-8", "MPLBACKEND": "Agg", "MPLCONFIGDIR": "/tmp/.mpl", "IPYTHONDIR": "/tmp/.ipython",
@@ -250,7 +261,7 @@ def probe(kind: str) -> str | None:
             else:
                 binds = [(p, p) for p in _python_paths()]
                 argv = bwrap_argv(Limits(), binds, {"PATH": "/usr/bin:/bin"}, os.geteuid() == 0)
-                r = subprocess.run(argv + [sys.executable, "-c", "print(42)"], capture_output=True, text=True,
+                r = subprocess.run(argv + [_interpreter(), "-c", "print(42)"], capture_output=True, text=True,
                                    timeout=30)
                 if r.returncode != 0 or r.stdout.strip() != "42":
                     reason = f"bwrap failed: {(r.stderr or r.stdout).strip()[:300]}"
@@ -330,7 +341,7 @@ class Session:
             binds += [(str(pkg), f"{_SANDBOX_ROOT}/aisac_teach"), (str(HERE), f"{_SANDBOX_ROOT}/safegrade")]
             env = _sandbox_env(self.token, _WORK) | {"PYTHONPATH": _SANDBOX_ROOT}
             argv = bwrap_argv(limits, binds, env, as_root, ((str(copy), nb_name),)) + [
-                sys.executable, "-s", "-B", f"{_SANDBOX_ROOT}/safegrade/runner.py", f"{_WORK}/{nb_name}", *uid_args]
+                _interpreter(), "-s", "-B", f"{_SANDBOX_ROOT}/safegrade/runner.py", f"{_WORK}/{nb_name}", *uid_args]
             cwd, popen_env = None, None
         else:
             work = self.tmp / "work"

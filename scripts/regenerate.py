@@ -3,6 +3,7 @@
 Usage::
 
     python scripts/regenerate.py --check          # list every stored file and whether it is stale (seconds)
+    python scripts/regenerate.py --estimate       # the same, and how long recomputing would take on this machine
     python scripts/regenerate.py [--jobs 2]       # recompute the stale ones, then re-execute every chapter
     python scripts/regenerate.py --all [--jobs 2] # recompute all of them, stale or not
 
@@ -20,13 +21,24 @@ move; the time of each step is printed, and a claims table that changed is shown
 
 How long it takes: on the 2-core machine of the ninth session, with ``--jobs 2``, the default
 rate maps 20 s, printed (20 drops) 489 s, echo01 (5) 117 s, radar (20) 2652 s, alg4 (1 drop,
-``method="paper"``) 1982 s, the chapters 77 s: about 90 minutes, so start it early.
+``method="paper"``) 1982 s, the chapters 77 s: about 90 minutes, so start it early.  Machines
+differ by 4x and more (the tenth session's took 81 ms for a slot the ninth's did in 22.5 ms),
+so ``--estimate`` says what it would take *here*: it times a calibration (the median time of
+``method="fast"`` on the 50 psi = 0 slots of ``benchmarks/bench_beamforming.py --seed 1``,
+about 5 s) and scales each step's recorded time by the ratio to the calibration measured
+where that step ran, for the stale steps and for a change to keyed code (every step).  The
+record is ``benchmarks/results/regenerate_times.json``; every run that ends well updates the
+steps it ran, with a calibration measured at its start.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
+import os
+import platform
+import statistics
 import subprocess
 import sys
 import time
@@ -35,6 +47,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 DATA = ROOT / "book" / "data"
 BOOK_MAPS = DATA / "rate_maps_default.npz"
+CHAPTERS = "every chapter"
+RECORD = ROOT / "benchmarks" / "results" / "regenerate_times.json"
+CALIBRATION = ("median wall ms per slot of method='fast', psi = 0, over the 50 slots of "
+               "benchmarks/bench_beamforming.py --seed 1 (the first call untimed)")
 SCRIPTS = Path(__file__).resolve().parent
 if str(SCRIPTS) not in sys.path:  # imported (tests), not run: make_claims_data is a sibling
     sys.path.insert(0, str(SCRIPTS))
@@ -100,6 +116,86 @@ def shown(cmd: list[str]) -> str:
     return " ".join(["python", str(script.relative_to(ROOT)) if script.is_relative_to(ROOT) else cmd[1]] + cmd[2:])
 
 
+def calibrate_ms(slots: int = 50) -> float:
+    """This machine's speed now: :data:`CALIBRATION` (``slots`` of them; the record's numbers use 50)."""
+    spec = importlib.util.spec_from_file_location("bench_beamforming_calibration",
+                                                  ROOT / "benchmarks" / "bench_beamforming.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    rows = bench.run_here(bench.make_slots(slots, 1), 0, "fast")
+    return 1e3 * statistics.median(r["wall_s"] for r in rows)
+
+
+def read_record(path: Path | None = None) -> dict:
+    """The recorded step times (``{"steps": {label: {"seconds", "calibration_ms", "jobs", ...}}}``)."""
+    path = RECORD if path is None else path
+    return json.loads(path.read_text()) if path.exists() else {"calibration": CALIBRATION, "steps": {}}
+
+
+def estimate(labels: list[str], record: dict, calibration_ms: float) -> list[tuple[str, float | None, dict | None]]:
+    """``(label, estimated seconds here or None if never recorded, the record's entry)`` of each step.
+
+    A step's recorded seconds scale by ``calibration_ms`` over the calibration measured where it ran:
+    a rough rule (the steps are the same numpy, SciPy and Clarabel code as the calibration), good to
+    decide whether a regeneration fits in the time left, not a benchmark.
+    """
+    out = []
+    for label in labels:
+        entry = record.get("steps", {}).get(label)
+        out.append((label, None if entry is None else entry["seconds"] * calibration_ms / entry["calibration_ms"],
+                    entry))
+    return out
+
+
+def _hours(seconds: float) -> str:
+    return f"{seconds / 60:.0f} min" if seconds < 5400 else f"{seconds / 3600:.1f} h"
+
+
+def print_estimate(stale_labels: list[str], jobs: int, calibration_ms: float, record: dict) -> None:
+    """What :func:`estimate` gives for the stale steps and for every step, as ``--estimate`` prints it."""
+    every = [BOOK_MAPS.name] + [p.name for p in claims_files()] + [CHAPTERS]
+    print(f"\nthis machine: {calibration_ms:.1f} ms by the calibration ({CALIBRATION})")
+    for title, labels in (("the stale files now, then the chapters", stale_labels + [CHAPTERS] if stale_labels else []),
+                          ("a change to keyed code (every file, then the chapters)", every)):
+        if not labels:
+            print(f"{title}: nothing to recompute")
+            continue
+        rows = estimate(labels, record, calibration_ms)
+        known = [sec for _, sec, _ in rows if sec is not None]
+        print(f"{title}: about {_hours(sum(known))} here with --jobs {jobs}"
+              + ("" if len(known) == len(rows) else " and the steps never recorded"))
+        for label, sec, entry in rows:
+            if entry is None:
+                print(f"  {label}: never recorded")
+                continue
+            note = "" if entry.get("jobs") == jobs else f", recorded with --jobs {entry.get('jobs')}"
+            print(f"  {label}: {sec:.0f} s ({entry['seconds']:.0f} s where the calibration took "
+                  f"{entry['calibration_ms']:.1f} ms{note})")
+
+
+def update_record(times: list[tuple[str, float]], calibration_ms: float, jobs: int, path: Path | None = None) -> None:
+    """Store the seconds of the steps a run did, each with the run's calibration, in the record."""
+    path = RECORD if path is None else path
+    record = read_record(path)
+    record["calibration"] = CALIBRATION
+    stamp = {"calibration_ms": round(calibration_ms, 2), "jobs": jobs, "date": time.strftime("%Y-%m-%d"),
+             "machine": f"{platform.machine()}, {platform.processor() or _cpu_model()}, {os.cpu_count()} CPUs"}
+    for label, seconds in times:
+        record.setdefault("steps", {})[label] = {"seconds": round(seconds, 1), **stamp}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(record, indent=1, sort_keys=True) + "\n")
+
+
+def _cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return "unknown CPU"
+
+
 def run(label: str, cmd: list[str]) -> float:
     """Run one step (its output streams through); returns its seconds; raises if it fails."""
     print(f"== {label}: {shown(cmd)}", flush=True)
@@ -111,23 +207,28 @@ def run(label: str, cmd: list[str]) -> float:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--check", action="store_true", help="only list the stored files and whether they are stale")
+    ap.add_argument("--estimate", action="store_true",
+                    help="as --check, and estimate how long recomputing would take on this machine (about 5 s more)")
     ap.add_argument("--all", action="store_true", help="recompute every stored file, stale or not")
     ap.add_argument("--jobs", type=int, default=2, help="worker processes for every step (default 2)")
     args = ap.parse_args(argv)
     if args.jobs < 1:
         ap.error(f"--jobs must be a positive integer, got {args.jobs}")
-    if args.check:
+    if args.check or args.estimate:
         stale = dict(plan(False, args.jobs))
         for name in [BOOK_MAPS.name] + [p.name for p in claims_files()]:
             print(f"{name}: " + (f"STALE (recompute: {shown(stale[name])})" if name in stale else "fresh"))
+        if args.estimate:
+            print_estimate(list(stale), args.jobs, calibrate_ms(), read_record())
         return 1 if stale else 0
     steps = plan(args.all, args.jobs)
     if not steps:
         print("every stored file is fresh for today's code; nothing to recompute")
         return 0
     before = {p.name: claims_table(p) for p in claims_files()}
+    calibration_ms = calibrate_ms()  # this run's speed, stored with its step times for later estimates
     times = []
-    steps.append(("every chapter", [sys.executable, str(SCRIPTS / "run_notebooks.py"), "--jobs", str(args.jobs)]))
+    steps.append((CHAPTERS, [sys.executable, str(SCRIPTS / "run_notebooks.py"), "--jobs", str(args.jobs)]))
     for label, cmd in steps:
         try:
             times.append((label, run(label, cmd)))
@@ -135,7 +236,9 @@ def main(argv=None) -> int:
             print(f"regenerate.py: {label} failed (exit code {err.returncode}); the steps before it are done: "
                   f"{', '.join(done for done, _ in times) or 'none'}", file=sys.stderr)
             return 1
-    print("\n== seconds per step")
+    update_record(times, calibration_ms, args.jobs)
+    where = RECORD.relative_to(ROOT) if RECORD.is_relative_to(ROOT) else RECORD
+    print(f"\n== seconds per step (calibration {calibration_ms:.1f} ms; recorded in {where})")
     for label, seconds in times:
         print(f"{label}: {seconds:.0f} s")
     for path in claims_files():

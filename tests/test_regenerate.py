@@ -62,11 +62,59 @@ def test_jobs_must_be_positive(regen, capsys):
     assert "--jobs must be a positive integer, got 0" in capsys.readouterr().err
 
 
-def test_a_failing_step_stops_the_run_and_says_which(regen, monkeypatch, capsys):
+def test_a_failing_step_stops_the_run_and_says_which(regen, monkeypatch, capsys, tmp_path):
     ok = [sys.executable, "-c", "pass"]
     fail = [sys.executable, "-c", "raise SystemExit(3)"]
     monkeypatch.setattr(regen, "plan", lambda everything, jobs: [("first.json", ok), ("second.json", fail)])
     monkeypatch.setattr(regen, "SCRIPTS", Path("/nonexistent"))  # the chapters' step would fail too: never reached
+    monkeypatch.setattr(regen, "calibrate_ms", lambda: 10.0)
+    monkeypatch.setattr(regen, "RECORD", tmp_path / "times.json")
     assert regen.main(["--jobs", "1"]) == 1
     err = capsys.readouterr().err
     assert "second.json failed (exit code 3); the steps before it are done: first.json" in err
+    assert not (tmp_path / "times.json").exists()  # a failed run records no times
+
+
+def test_a_run_that_ends_well_records_each_step_with_its_calibration(regen, monkeypatch, tmp_path):
+    record = tmp_path / "times.json"
+    record.write_text(json.dumps({"steps": {"old.json": {"seconds": 5.0, "calibration_ms": 1.0, "jobs": 2}}}))
+    monkeypatch.setattr(regen, "plan", lambda everything, jobs: [("first.json", [sys.executable, "-c", "pass"])])
+    monkeypatch.setattr(regen, "SCRIPTS", tmp_path)
+    (tmp_path / "run_notebooks.py").write_text("")  # the chapters' step: a script that does nothing
+    monkeypatch.setattr(regen, "calibrate_ms", lambda: 40.0)
+    monkeypatch.setattr(regen, "RECORD", record)
+    assert regen.main(["--jobs", "3"]) == 0
+    steps = json.loads(record.read_text())["steps"]
+    assert set(steps) == {"old.json", "first.json", regen.CHAPTERS}
+    assert steps["old.json"] == {"seconds": 5.0, "calibration_ms": 1.0, "jobs": 2}  # a step not run keeps its entry
+    for label in ("first.json", regen.CHAPTERS):
+        assert steps[label]["calibration_ms"] == 40.0 and steps[label]["jobs"] == 3
+        assert 0 < steps[label]["seconds"] < 60
+
+
+def test_the_estimate_scales_each_recorded_step_by_its_own_calibration(regen):
+    record = {"steps": {"a.json": {"seconds": 100.0, "calibration_ms": 20.0, "jobs": 2},
+                        "b.json": {"seconds": 30.0, "calibration_ms": 60.0, "jobs": 2}}}
+    rows = {label: sec for label, sec, _ in regen.estimate(["a.json", "b.json", "new.json"], record, 80.0)}
+    assert rows == {"a.json": pytest.approx(400.0), "b.json": pytest.approx(40.0), "new.json": None}
+
+
+def test_the_committed_record_covers_every_stored_file_and_the_chapters(regen):
+    steps = regen.read_record()["steps"]
+    assert set(steps) >= {regen.BOOK_MAPS.name, regen.CHAPTERS} | {p.name for p in regen.claims_files()}
+    for label, entry in steps.items():
+        assert entry["seconds"] > 0 and entry["calibration_ms"] > 0 and entry["jobs"] >= 1, label
+
+
+def test_estimate_prints_the_time_here_of_every_step(regen, monkeypatch, capsys):
+    monkeypatch.setattr(regen, "calibrate_ms", lambda: 45.0)
+    assert regen.main(["--estimate"]) == 0  # nothing is stale on main
+    out = capsys.readouterr().out
+    assert "this machine: 45.0 ms by the calibration" in out
+    assert "the stale files now, then the chapters: nothing to recompute" in out
+    entry = regen.read_record()["steps"]["claims_quick_radar.json"]
+    assert f"claims_quick_radar.json: {entry['seconds'] * 45.0 / entry['calibration_ms']:.0f} s" in out
+
+
+def test_the_calibration_times_fast_on_the_benchmark_slots(regen):
+    assert 0 < regen.calibrate_ms(slots=3) < 60_000

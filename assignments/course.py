@@ -113,10 +113,18 @@ def generate(name: str, out_dir: Path | None = None) -> Generated:
     return Generated(name, dest / "student" / f"{name}.ipynb", dest / "autograder" / f"{name}.ipynb", zips[-1])
 
 
+_ID_RULE = "1-64 characters of [A-Za-z0-9_.@+-]"
+
+
+def _valid_id(student_id: str) -> bool:
+    # also a folder name of the variants: no "/", no "..", nothing a shell or a file system reads specially
+    return bool(re.fullmatch(r"[A-Za-z0-9_.@+-]{1,64}", student_id)) and student_id not in (".", "..")
+
+
 def set_student_id(notebook: Path, student_id: str, dest: Path) -> Path:
     """Copy ``notebook`` to ``dest`` with its ``STUDENT_ID = "..."`` line set to ``student_id``."""
-    if not re.fullmatch(r"[A-Za-z0-9_.@+-]{1,64}", student_id):
-        raise ValueError(f"student id must be 1-64 characters of [A-Za-z0-9_.@+-], got {student_id!r}")
+    if not _valid_id(student_id):
+        raise ValueError(f"student id must be {_ID_RULE}, got {student_id!r}")
     nb = json.loads(Path(notebook).read_text())
     hits = 0
     for cell in nb["cells"]:
@@ -148,8 +156,48 @@ def student_id_of(notebook: Path) -> str | None:
     return None
 
 
+def check_roster(roster: list[str], where=None) -> None:
+    """Raise ValueError naming every bad entry of ``roster``: an id that breaks the rule, or a repeat.
+
+    A repeated id would give two students one notebook (the second copy overwrites the first).
+    ``where``: the label of each entry (default its position, from 1), e.g. a roster file's line numbers.
+    """
+    where = list(where) if where is not None else [f"entry {i}" for i in range(1, len(roster) + 1)]
+    problems, first = [], {}
+    for sid, label in zip(roster, where):
+        if not _valid_id(sid):
+            problems.append(f"{label}: {sid!r} is not a student id ({_ID_RULE})")
+        elif sid in first:
+            problems.append(f"{label}: {sid!r} repeats {first[sid]}")
+        else:
+            first[sid] = label
+    if not roster:
+        problems.append("no student ids")
+    if problems:
+        raise ValueError("; ".join(problems))
+
+
+def read_roster(path: Path) -> list[str]:
+    """The student ids of a roster file: one per line, or a CSV's first column; blank lines skipped.
+
+    Every id is checked (:func:`check_roster`) before anything is written; the error names each bad
+    line of ``path``.  The file has no header line: a first line ``id,name`` would be a student ``id``.
+    """
+    ids, lines = [], []
+    for no, line in enumerate(Path(path).read_text(encoding="utf-8").splitlines(), start=1):
+        if line.strip():
+            ids.append(line.split(",")[0].strip())
+            lines.append(f"{path} line {no}")
+    check_roster(ids, lines)
+    return ids
+
+
 def variants(name: str, roster: list[str], out_dir: Path | None = None, generated: Generated | None = None) -> list[Path]:
-    """One student notebook per id in ``roster``: ``<out>/<name>/students/<id>/<name>.ipynb``."""
+    """One student notebook per id in ``roster``: ``<out>/<name>/students/<id>/<name>.ipynb``.
+
+    The whole roster is checked first (:func:`check_roster`): a bad id writes nothing.
+    """
+    check_roster(roster)
     gen = generated or generate(name, out_dir)
     base = gen.student.parent.parent / "students"
     return [set_student_id(gen.student, sid, base / sid / f"{name}.ipynb") for sid in roster]
@@ -498,7 +546,18 @@ def main(argv=None) -> int:
             gen = generate(name, a.out)
             print(f"{name}: student {gen.student}\n{' ' * len(name)}  autograder {gen.autograder_zip}")
     elif a.cmd == "variants":
-        roster = [line.split(",")[0].strip() for line in a.roster.read_text().splitlines() if line.strip()]
+        if a.name not in ASSIGNMENTS:
+            print(f"variants: the assignment must be one of {', '.join(ASSIGNMENTS)}, got {a.name!r}", file=sys.stderr)
+            return 2
+        try:
+            roster = read_roster(a.roster)
+        except UnicodeDecodeError:
+            print(f"variants: {a.roster} is not UTF-8 text (one student id per line)", file=sys.stderr)
+            return 2
+        except (OSError, ValueError) as exc:
+            print(f"variants: {getattr(exc, 'strerror', None) or exc}"
+                  + (f": {exc.filename}" if getattr(exc, "filename", None) else ""), file=sys.stderr)
+            return 2
         for path in variants(a.name, roster, a.out):
             print(path)
     elif a.cmd == "grade":

@@ -91,3 +91,28 @@ def test_assignment_autograder_scores(name, tmp_path):
     # feedback names what went wrong, not just pass / fail
     report = course.format_feedback(wrong)
     assert "AssertionError:" in report
+
+
+def test_a_roster_is_checked_whole_before_anything_is_written(tmp_path, capsys):
+    roster = tmp_path / "roster.txt"
+    roster.write_text("s1,Ada\n../evil\n\na/b\ns1\n  s2  \n.\n", encoding="utf-8")
+    with pytest.raises(ValueError) as err:
+        course.read_roster(roster)
+    msg = str(err.value)
+    for bad in (f"{roster} line 2: '../evil'", f"{roster} line 4: 'a/b'", f"{roster} line 5: 's1' repeats {roster} line 1",
+                f"{roster} line 7: '.'"):
+        assert bad in msg, msg
+    assert "line 6" not in msg  # "  s2  " is the id s2
+    out = tmp_path / "dist"
+    assert course.main(["variants", "a1_system_model", str(roster), "--out", str(out)]) == 2
+    assert "variants: " in capsys.readouterr().err and not out.exists()  # nothing generated, nothing written
+    roster.write_text("s1, Ada\n  s2 \n\nb.c@d+e_f-g\n", encoding="utf-8")
+    assert course.read_roster(roster) == ["s1", "s2", "b.c@d+e_f-g"]
+    for text, expected in (("\n \n", "no student ids"), (b"\xff\xfe", "is not UTF-8 text")):
+        (roster.write_bytes if isinstance(text, bytes) else roster.write_text)(text)
+        assert course.main(["variants", "a1_system_model", str(roster), "--out", str(out)]) == 2
+        assert expected in capsys.readouterr().err
+    assert course.main(["variants", "a9_nothing", str(roster), "--out", str(out)]) == 2
+    assert "the assignment must be one of a1_system_model" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="repeats entry 1"):
+        course.variants("a1_system_model", ["x", "x"], out)  # the function checks too, before generating

@@ -208,11 +208,17 @@ def cli_case(case, tmp_path):
         "cli-scheduler-refused": (out + cache + ["--scheduler", f"tcp://127.0.0.1:{_closed_port()}"],
                                   r"--scheduler tcp://127.0.0.1:\d+: cannot connect"),
         "cli-jobs-zero": (out + cache + ["--jobs", "0"], r"--jobs 0: must be >= 1"),
+        "cli-drops-zero": (out + cache + ["--drops", "0"], r"--drops 0: must be >= 1"),
+        # checked where the parameters are built: before, a traceback from the first figure
+        "cli-set-out-of-range": (out + cache + ["--set", "Q=0"], r"Q must be an integer in \[1, 256\], got 0 \(--set"),
+        "cli-set-out-of-range-model": (out + cache + ["--set", "altitude_m=-5"], r"altitude_m must be in \(0.0, "),
+        "cli-set-unknown-field": (out + cache + ["--set", "nope=1"], r"unknown SystemParams field 'nope'"),
     }[case]
 
 
 CLI_FAULTS = ("cli-out-file", "cli-out-unwritable", "cli-cache-file", "cli-cache-unwritable",
-              "cli-scheduler-malformed", "cli-scheduler-bad-port", "cli-scheduler-refused", "cli-jobs-zero")
+              "cli-scheduler-malformed", "cli-scheduler-bad-port", "cli-scheduler-refused", "cli-jobs-zero",
+              "cli-drops-zero", "cli-set-out-of-range", "cli-set-out-of-range-model", "cli-set-unknown-field")
 
 
 @pytest.mark.parametrize("case", CLI_FAULTS)

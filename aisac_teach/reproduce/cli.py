@@ -169,12 +169,11 @@ def reproduce(args) -> int:
     from . import experiments as E
     from . import figures as F
     from .ratemap import default_cache_dir
-    from .settings import load_model_toml, parse_set
+    from .settings import load_model_toml, parse_set, scenario_for
 
     preset = args.preset or ("quick" if args.quick else "full")
     if args.drops < 1:
-        print("--drops must be >= 1", file=sys.stderr)
-        return 2
+        raise UsageError(f"--drops {args.drops}: must be >= 1 (the number of UE drops)")
     jobs = check_jobs(args.jobs)
     if args.scheduler is not None:
         check_scheduler(args.scheduler)
@@ -183,9 +182,12 @@ def reproduce(args) -> int:
         model = load_model_toml(args.config) if args.config else {}
         model.update(parse_set(args.set_))
         settings = getattr(E.Settings, preset)(**changes).with_model(model)
+        # the model's values are checked where the parameters are built: build them now, so that a value
+        # out of range (--set Q=0) is one line here and not a traceback from the first figure's workers
+        settings.base_params()
+        scenario_for(settings, settings.ue_seed)
     except ValueError as err:
-        print(f"aisac-teach reproduce: error: {err}", file=sys.stderr)
-        return 2
+        raise UsageError(f"{err} (--set / --config)" if (args.set_ or args.config) else str(err)) from None
     names = list(E.FIGURES) if "all" in args.figures else list(dict.fromkeys(args.figures))
     cache = check_folder("--cache", args.cache if args.cache else default_cache_dir())
     out = check_folder("--out", args.out if args.out else Path("reproduce-results") / preset)

@@ -73,6 +73,17 @@ if __name__ == "__main__":
 '''
 
 
+def cpu_model() -> str:
+    """The CPU's model name (``/proc/cpuinfo``), for the reports' headers."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "CPU unknown"
+
+
 def make_slots(n: int, seed: int) -> list[dict]:
     rng = np.random.default_rng(seed)
     slots = []

@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_beamforming import WORKER, make_slots  # noqa: E402  (the same slots as the speed benchmark)
+from bench_beamforming import WORKER, cpu_model, make_slots  # noqa: E402  (the same slots as the speed benchmark)
 
 import aisac_teach as at  # noqa: E402
 
@@ -82,14 +82,6 @@ def run(slots, psi, prof=None):
     return walls
 
 
-def cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "CPU unknown"
 
 
 def stage_rows(stats: pstats.Stats, n_slots: int):

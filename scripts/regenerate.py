@@ -116,12 +116,18 @@ def shown(cmd: list[str]) -> str:
     return " ".join(["python", str(script.relative_to(ROOT)) if script.is_relative_to(ROOT) else cmd[1]] + cmd[2:])
 
 
-def calibrate_ms(slots: int = 50) -> float:
-    """This machine's speed now: :data:`CALIBRATION` (``slots`` of them; the record's numbers use 50)."""
+def _bench():
+    """``benchmarks/bench_beamforming.py`` as a module: its slots and worker are the calibration's."""
     spec = importlib.util.spec_from_file_location("bench_beamforming_calibration",
                                                   ROOT / "benchmarks" / "bench_beamforming.py")
     bench = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(bench)
+    return bench
+
+
+def calibrate_ms(slots: int = 50) -> float:
+    """This machine's speed now: :data:`CALIBRATION` (``slots`` of them; the record's numbers use 50)."""
+    bench = _bench()
     rows = bench.run_here(bench.make_slots(slots, 1), 0, "fast")
     return 1e3 * statistics.median(r["wall_s"] for r in rows)
 
@@ -179,21 +185,11 @@ def update_record(times: list[tuple[str, float]], calibration_ms: float, jobs: i
     record = read_record(path)
     record["calibration"] = CALIBRATION
     stamp = {"calibration_ms": round(calibration_ms, 2), "jobs": jobs, "date": time.strftime("%Y-%m-%d"),
-             "machine": f"{platform.machine()}, {platform.processor() or _cpu_model()}, {os.cpu_count()} CPUs"}
+             "machine": f"{platform.machine()}, {_bench().cpu_model()}, {os.cpu_count()} CPUs"}
     for label, seconds in times:
         record.setdefault("steps", {})[label] = {"seconds": round(seconds, 1), **stamp}
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(record, indent=1, sort_keys=True) + "\n")
-
-
-def _cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return "unknown CPU"
 
 
 def run(label: str, cmd: list[str]) -> float:

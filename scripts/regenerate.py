@@ -34,6 +34,7 @@ steps it ran, with a calibration measured at its start.
 from __future__ import annotations
 
 import argparse
+import functools
 import importlib.util
 import json
 import os
@@ -116,8 +117,9 @@ def shown(cmd: list[str]) -> str:
     return " ".join(["python", str(script.relative_to(ROOT)) if script.is_relative_to(ROOT) else cmd[1]] + cmd[2:])
 
 
+@functools.lru_cache(maxsize=1)
 def _bench():
-    """``benchmarks/bench_beamforming.py`` as a module: its slots and worker are the calibration's."""
+    """``benchmarks/bench_beamforming.py`` as a module (loaded once): its slots and worker are the calibration's."""
     spec = importlib.util.spec_from_file_location("bench_beamforming_calibration",
                                                   ROOT / "benchmarks" / "bench_beamforming.py")
     bench = importlib.util.module_from_spec(spec)
@@ -187,7 +189,7 @@ def update_record(times: list[tuple[str, float]], calibration_ms: float, jobs: i
     stamp = {"calibration_ms": round(calibration_ms, 2), "jobs": jobs, "date": time.strftime("%Y-%m-%d"),
              "machine": f"{platform.machine()}, {_bench().cpu_model()}, {os.cpu_count()} CPUs"}
     for label, seconds in times:
-        record.setdefault("steps", {})[label] = {"seconds": round(seconds, 1), **stamp}
+        record.setdefault("steps", {})[label] = {"seconds": round(seconds, 3), **stamp}
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(record, indent=1, sort_keys=True) + "\n")
 

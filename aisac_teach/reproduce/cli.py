@@ -184,7 +184,6 @@ def reproduce(args) -> int:
         settings = getattr(E.Settings, preset)(**changes).with_model(model)
         # the model's values are checked where the parameters are built: build them now, so that a value
         # out of range (--set Q=0) is one line here and not a traceback from the first figure's workers
-        settings.base_params()
         scenario_for(settings, settings.ue_seed)
     except ValueError as err:
         raise UsageError(f"{err} (--set / --config)" if (args.set_ or args.config) else str(err)) from None

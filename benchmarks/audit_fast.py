@@ -22,7 +22,6 @@ than 2 % (the bar of issue 10); where fast found no point and SLSQP did.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import time
@@ -35,6 +34,7 @@ import aisac_teach as at
 from aisac_teach.beamforming.fast import solve_fast
 from aisac_teach.beamforming.problem import SlotProblem, VectorBeams
 from aisac_teach.beamforming.steps import update_receivers
+from bench_beamforming import write_report  # the same markdown + JSON writer (benchmarks/ is sys.path[0])
 
 ROOT = Path(__file__).resolve().parent.parent
 ALTITUDES_M = (60.0, 100.0, 150.0, 200.0, 250.0, 300.0, 350.0)
@@ -181,11 +181,8 @@ def main() -> int:
         lines.append(f"| {r['sensing_model']} | {r['ul_qos']} | {r['altitude_m']:.0f} | {tuple(r['cell'])} | "
                      f"{fmt(r['fast'])} | {fmt(r['slsqp'])} | {r['slsqp_from'] or '-'} | "
                      f"{'-' if r['ratio'] is None else format(r['ratio'], '.4f')} |")
-    out = Path(a.out)
-    out.write_text("\n".join(lines) + "\n")
-    out.with_suffix(".json").write_text(json.dumps(rows, indent=1))
     print("\n".join(lines[:8]))
-    print(f"wrote {out}")
+    write_report(a.out, lines, rows)
     return 0
 
 

@@ -32,7 +32,6 @@ slots) the search found a feasible point.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import sys
@@ -45,6 +44,7 @@ from scipy.optimize import minimize
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from audit_fast import _pack, _unpack, checked_throughput  # noqa: E402  (the same beam packing and re-check)
+from bench_beamforming import write_report  # noqa: E402
 
 import aisac_teach as at  # noqa: E402
 from aisac_teach.beamforming.fast import solve_fast  # noqa: E402
@@ -243,12 +243,8 @@ def main(argv=None) -> int:
                                   f"; SLSQP {'FEASIBLE' if r['slsqp_feasible'] else 'none'}, best margin "
                                   f"{r['slsqp_margin']:.3f}"), flush=True)
     lines = report(rows, a, time.perf_counter() - t0)
-    out = Path(a.out) if a.out else ROOT / "benchmarks" / "results" / f"audit_infeasible_{a.model}.md"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text("\n".join(lines) + "\n")
-    out.with_suffix(".json").write_text(json.dumps(rows, indent=1))
     print("\n".join(lines[:9]))
-    print(f"wrote {out}")
+    write_report(a.out or ROOT / "benchmarks" / "results" / f"audit_infeasible_{a.model}.md", lines, rows)
     return 0
 
 

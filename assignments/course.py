@@ -546,10 +546,8 @@ def main(argv=None) -> int:
             gen = generate(name, a.out)
             print(f"{name}: student {gen.student}\n{' ' * len(name)}  autograder {gen.autograder_zip}")
     elif a.cmd == "variants":
-        if a.name not in ASSIGNMENTS:
-            print(f"variants: the assignment must be one of {', '.join(ASSIGNMENTS)}, got {a.name!r}", file=sys.stderr)
-            return 2
         try:
+            master_path(a.name)  # its check of the name, before the roster is read
             roster = read_roster(a.roster)
         except UnicodeDecodeError:
             print(f"variants: {a.roster} is not UTF-8 text (one student id per line)", file=sys.stderr)

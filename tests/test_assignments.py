@@ -113,6 +113,6 @@ def test_a_roster_is_checked_whole_before_anything_is_written(tmp_path, capsys):
         assert course.main(["variants", "a1_system_model", str(roster), "--out", str(out)]) == 2
         assert expected in capsys.readouterr().err
     assert course.main(["variants", "a9_nothing", str(roster), "--out", str(out)]) == 2
-    assert "the assignment must be one of a1_system_model" in capsys.readouterr().err
+    assert "unknown assignment 'a9_nothing'; choose from a1_system_model" in capsys.readouterr().err
     with pytest.raises(ValueError, match="repeats entry 1"):
         course.variants("a1_system_model", ["x", "x"], out)  # the function checks too, before generating

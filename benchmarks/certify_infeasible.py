@@ -19,7 +19,8 @@ fast's code:
    as any ``s_i`` grows, so lower bounds ``t_i <= s_i`` give a lower bound on ``s_j``:
    ``s_j >= gamma_sens / (G_p |alpha_j|^2 b_j^H C_j(t)^{-1} b_j)``.  From ``t = 0`` (no clutter,
    the bound fast's joint certificate uses) the iteration only rises, and every iterate is a
-   valid floor.
+   valid floor.  Alone they already bound the power: ``b_j^H S b_j <= ||b_j||^2 tr S``, so
+   ``tr S >= max_j t_j / ||b_j||^2`` (the report's "floors alone" column).
 2. **The least power of the DL QoS and those floors** (:func:`least_power_bound`): the SDP
    relaxation (W_k, R_j PSD, rank dropped) of "DL SINR >= gamma_dl for every UE (12b), and
    ``s_j >= t_j`` for every location" (with the echo QoS also ``b_j^H S b_j <= E_j``, step 3), minimising ``sum tr W_k + sum tr R_j`` (units of P_max).
@@ -238,7 +239,8 @@ def least_power_bound(prob: SlotProblem, t: np.ndarray, caps=None, cap: float = 
 def certify(prob: SlotProblem) -> dict:
     """Steps 1-4 on one psi = 1 slot.
 
-    Returns ``{"bound": least power / P_max (verified), "echo": echo_shortfall, "certified": bound > 1
+    Returns ``{"bound": least power / P_max (verified), "floors": the least power the sensing floors
+    alone imply (``max_j t_j / ||b_j||^2``), "echo": echo_shortfall, "certified": bound > 1
     or echo < 1, "status": the dual SDP's status, "clutter_factor": the largest t_j over its
     no-clutter value, "certify_s": seconds}``.
     """
@@ -249,8 +251,10 @@ def certify(prob: SlotProblem) -> dict:
     nb = np.sum(np.abs(prob.b) ** 2, axis=1)
     no_clutter = prob.gamma_sens / (prob.gp * prob.alpha_s**2 * nb)  # the floors with t = 0 (one round)
     echo = echo_shortfall(prob, t)
+    # the floors alone: b_j^H S b_j <= ||b_j||^2 tr S, so tr S >= t_j / ||b_j||^2 (no SDP needed)
+    floors = float(np.max(t / nb))
     bound, status = least_power_bound(prob, t, echo_ceilings(prob, t))
-    return {"bound": bound, "echo": echo, "certified": bool(bound > 1.0 or echo < 1.0), "status": status,
+    return {"bound": bound, "floors": floors, "echo": echo, "certified": bool(bound > 1.0 or echo < 1.0), "status": status,
             "clutter_factor": float(np.max(t / no_clutter)), "certify_s": time.perf_counter() - t0}
 
 
@@ -278,7 +282,8 @@ def report(rows: list[dict], argv_shown: str, seconds: float) -> list[str]:
              f"{os.cpu_count()} CPUs, Python {platform.python_version()}, {seconds:.0f} s.  The bound is a verified "
              "weak-duality lower bound on the least power (units of P_max) that meets every DL QoS floor (12b) and "
              "every location's sensing floor with the clutter of the others (module docstring); above 1, no beams "
-             "meet (12b), (P1a) and (P1d) together (10.0000 is the SDP's cap: at least that).  With `ul_qos=\"echo\"` the UL column bounds each UE's UL "
+             "meet (12b), (P1a) and (P1d) together (10.0000 is the SDP's cap: at least that).  The floors alone need "
+             "``max_j t_j / ||b_j||^2`` (x P_max): ``b_j^H S b_j <= ||b_j||^2 tr S``, so above 1 they prove it without the SDP.  With `ul_qos=\"echo\"` the UL column bounds each UE's UL "
              "SINR with the echo at the sensing floors, over its floor (the smallest over UEs); below 1, the echo QoS "
              "cannot be met where (P1a) is.", ""]
     for audit in dict.fromkeys(r["audit"] for r in rows):
@@ -292,13 +297,13 @@ def report(rows: list[dict], argv_shown: str, seconds: float) -> list[str]:
                   f"- slots fast left \"not found\": {len(by['not found'])}; this bound certifies "
                   f"{sum(r['relax_certified'] for r in by['not found'])} of them", "",
                   "| slot | ul_qos | thresholds dB | altitude m | fast | SLSQP best margin | largest clutter factor "
-                  "| least power >= (x P_max) | best UL SINR with echo / floor <= | certified |",
-                  "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+                  "| floors alone need (x P_max) | least power >= (x P_max) | best UL SINR with echo / floor <= | certified |",
+                  "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
         for r in sub:
             th = ", ".join(f"{k.removeprefix('sinr_').removesuffix('_min_db')} {v:.1f}" for k, v in r["thresholds_db"].items())
             margin = "-" if r["slsqp_margin"] is None else f"{r['slsqp_margin']:.4f}"
             lines.append(f"| {r['index']} | {r['ul_qos']} | {th} | {r['altitude_m']:.0f} | {r['fast_verdict']} | {margin} | "
-                         f"{r['relax_clutter_factor']:.3f} | {r['relax_bound']:.4f} | "
+                         f"{r['relax_clutter_factor']:.3f} | {r['relax_floors']:.4f} | {r['relax_bound']:.4f} | "
                          f"{'-' if not np.isfinite(r['relax_echo']) else format(r['relax_echo'], '.4f')} | "
                          f"{'yes' if r['relax_certified'] else 'no'} |")
         lines.append("")

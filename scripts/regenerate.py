@@ -27,8 +27,14 @@ so ``--estimate`` says what it would take *here*: it times a calibration (the me
 ``method="fast"`` on the 50 psi = 0 slots of ``benchmarks/bench_beamforming.py --seed 1``,
 about 5 s) and scales each step's recorded time by the ratio to the calibration measured
 where that step ran, for the stale steps and for a change to keyed code (every step).  The
-record is ``benchmarks/results/regenerate_times.json``; every run that ends well updates the
-steps it ran, with a calibration measured at its start.
+record is ``benchmarks/results/regenerate_times.json``; each step that ends well is stored there
+as it ends, with the calibration measured at the run's start (``--no-record``: not stored).
+
+A regeneration longer than a session: every step goes through the rate-map and figure cache
+(``$AISAC_TEACH_CACHE``, default ``~/.cache/aisac_teach``), which keeps every finished cell, so a
+run that is stopped resumes where it was when the same command runs again on the same code (the
+steps already written are fresh and skipped).  Give the resumed run ``--no-record``: its times
+are only the remainder.
 """
 
 from __future__ import annotations
@@ -209,6 +215,9 @@ def main(argv=None) -> int:
                     help="as --check, and estimate how long recomputing would take on this machine (about 5 s more)")
     ap.add_argument("--all", action="store_true", help="recompute every stored file, stale or not")
     ap.add_argument("--jobs", type=int, default=2, help="worker processes for every step (default 2)")
+    ap.add_argument("--no-record", action="store_true",
+                    help="do not store the step times: for a run that resumes from a rate-map cache an earlier, "
+                         "stopped run filled (its times are not what a step costs)")
     args = ap.parse_args(argv)
     if args.jobs < 1:
         ap.error(f"--jobs must be a positive integer, got {args.jobs}")
@@ -227,6 +236,7 @@ def main(argv=None) -> int:
     calibration_ms = calibrate_ms()  # this run's speed, stored with its step times for later estimates
     times = []
     steps.append((CHAPTERS, [sys.executable, str(SCRIPTS / "run_notebooks.py"), "--jobs", str(args.jobs)]))
+    where = RECORD.relative_to(ROOT) if RECORD.is_relative_to(ROOT) else RECORD
     for label, cmd in steps:
         try:
             times.append((label, run(label, cmd)))
@@ -234,9 +244,10 @@ def main(argv=None) -> int:
             print(f"regenerate.py: {label} failed (exit code {err.returncode}); the steps before it are done: "
                   f"{', '.join(done for done, _ in times) or 'none'}", file=sys.stderr)
             return 1
-    update_record(times, calibration_ms, args.jobs)
-    where = RECORD.relative_to(ROOT) if RECORD.is_relative_to(ROOT) else RECORD
-    print(f"\n== seconds per step (calibration {calibration_ms:.1f} ms; recorded in {where})")
+        if not args.no_record:  # each step as it ends: a run stopped later (a session's end) keeps what it measured
+            update_record(times[-1:], calibration_ms, args.jobs)
+    print(f"\n== seconds per step (calibration {calibration_ms:.1f} ms; "
+          + ("not recorded: --no-record)" if args.no_record else f"recorded in {where})"))
     for label, seconds in times:
         print(f"{label}: {seconds:.0f} s")
     for path in claims_files():

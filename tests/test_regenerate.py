@@ -72,7 +72,8 @@ def test_a_failing_step_stops_the_run_and_says_which(regen, monkeypatch, capsys,
     assert regen.main(["--jobs", "1"]) == 1
     err = capsys.readouterr().err
     assert "second.json failed (exit code 3); the steps before it are done: first.json" in err
-    assert not (tmp_path / "times.json").exists()  # a failed run records no times
+    steps = json.loads((tmp_path / "times.json").read_text())["steps"]
+    assert set(steps) == {"first.json"}  # the step that ended is recorded as it ended; the failed one is not
 
 
 def test_a_run_that_ends_well_records_each_step_with_its_calibration(regen, monkeypatch, tmp_path):
@@ -90,6 +91,20 @@ def test_a_run_that_ends_well_records_each_step_with_its_calibration(regen, monk
     for label in ("first.json", regen.CHAPTERS):
         assert steps[label]["calibration_ms"] == 40.0 and steps[label]["jobs"] == 3
         assert 0 < steps[label]["seconds"] < 60
+
+
+def test_a_resumed_run_with_no_record_leaves_the_record_alone(regen, monkeypatch, tmp_path, capsys):
+    record = tmp_path / "times.json"
+    before = json.dumps({"steps": {"first.json": {"seconds": 5.0, "calibration_ms": 1.0, "jobs": 2}}})
+    record.write_text(before)
+    monkeypatch.setattr(regen, "plan", lambda everything, jobs: [("first.json", [sys.executable, "-c", "pass"])])
+    monkeypatch.setattr(regen, "SCRIPTS", tmp_path)
+    (tmp_path / "run_notebooks.py").write_text("")
+    monkeypatch.setattr(regen, "calibrate_ms", lambda: 40.0)
+    monkeypatch.setattr(regen, "RECORD", record)
+    assert regen.main(["--jobs", "2", "--no-record"]) == 0
+    assert record.read_text() == before
+    assert "not recorded: --no-record" in capsys.readouterr().out
 
 
 def test_the_estimate_scales_each_recorded_step_by_its_own_calibration(regen):

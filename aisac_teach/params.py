@@ -69,7 +69,9 @@ def _check_int(name, value, low, high=None):
 
 
 def _check_real(name, value, low=-math.inf, high=math.inf, low_open=False, high_open=False):
-    lo_b, hi_b = ("(" if low_open else "["), (")" if high_open else "]")
+    # an infinite end is never in the range ("finite ... in (0.0, inf]" read as a contradiction)
+    lo_b = "(" if low_open or low == -math.inf else "["
+    hi_b = ")" if high_open or high == math.inf else "]"
     rng = f"{lo_b}{low}, {high}{hi_b}"
     if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
         raise ValueError(f"{name} must be a finite real number in {rng}, got {value!r}")
@@ -303,7 +305,8 @@ def _check_psi(psi) -> int:
         return int(psi)
     if isinstance(psi, numbers.Integral) and int(psi) in (0, 1):
         return int(psi)
-    raise ValueError(f"psi must be 0 or 1, got {psi!r}")
+    shown = repr(psi) if isinstance(psi, (numbers.Number, str, type(None))) else f"a {type(psi).__name__}"
+    raise ValueError(f"psi must be 0 or 1, got {shown}")
 
 
 #: For each field: (unit, source, why).  Rendered in the assumptions chapter.

@@ -1,4 +1,4 @@
-"""benchmarks/certify_infeasible.py: floors that every feasible point meets, bounds below every feasible power."""
+"""The least-power certificate of psi = 1 infeasibility (feasibility.least_power_bound): sound at feasible points, strong where fast finds none."""
 
 import json
 import sys
@@ -8,12 +8,15 @@ import numpy as np
 import pytest
 
 import aisac_teach as at
+from aisac_teach.beamforming import Log, echo_ceilings, least_power_certificate, phase_one, sensing_floors
 from aisac_teach.beamforming.fast import solve_fast
+from aisac_teach.beamforming.feasibility import _least_power_lhs, _least_power_rows, _verified_bound, least_power_bound
 from aisac_teach.beamforming.problem import SlotProblem
+from aisac_teach.beamforming.sdp_steps import _subspace
 
 BENCH = Path(__file__).resolve().parent.parent / "benchmarks"
 sys.path.insert(0, str(BENCH))
-import certify_infeasible as C  # noqa: E402
+import certify_infeasible  # noqa: E402
 from audit_infeasible import scenario  # noqa: E402
 
 
@@ -39,7 +42,7 @@ def feasible_slot(request):
 
 def test_the_sensing_floors_are_a_fixed_point_above_the_clutter_free_floors(feasible_slot):
     prob, _ = feasible_slot
-    t = C.sensing_floors(prob)
+    t = sensing_floors(prob)
     a2, b = prob.alpha_s**2, prob.b
     no_clutter = prob.gamma_sens / (prob.gp * a2 * np.sum(np.abs(b) ** 2, axis=1))
     assert np.all(t >= no_clutter * (1 - 1e-12))
@@ -52,50 +55,57 @@ def test_the_sensing_floors_are_a_fixed_point_above_the_clutter_free_floors(feas
         assert t[j] == pytest.approx(prob.gamma_sens / (prob.gp * a2[j] * gain), rel=1e-9)
 
 
-def test_a_feasible_point_meets_every_floor_and_no_bound_exceeds_its_power(feasible_slot):
+def test_a_feasible_point_meets_every_floor_and_cap_and_no_bound_exceeds_its_power(feasible_slot):
     prob, x = feasible_slot
-    t = C.sensing_floors(prob)
-    s, _ = _s_values(prob, x)
+    t = sensing_floors(prob)
+    s, e = _s_values(prob, x)
     assert np.all(s >= t * (1 - 1e-7))  # the floors are necessary conditions of (P1a)
+    caps = echo_ceilings(prob, t)
+    assert np.all(e <= caps * (1 + 1e-7))  # and the caps of the echo QoS (inf with ul_qos="clean")
+    assert prob.echo_qos or np.all(caps == np.inf)
     power = prob.state(x).power
-    out = C.certify(prob)
-    assert not out["certified"]
-    assert out["bound"] <= power * (1 + 1e-9)  # weak duality: below the least power, so below any feasible one
-    if prob.echo_qos:
-        assert out["echo"] >= 1.0
+    bound, how = least_power_bound(prob)
+    assert how == "sdp" and bound <= power * (1 + 1e-9)  # weak duality: below the least power
+    assert least_power_certificate(prob) == ""
+    nb = np.sum(np.abs(prob.b) ** 2, axis=1)
+    basis = _subspace(prob)
+    A, Ag, Bn, f = _least_power_rows(prob, t, np.minimum(caps, nb), basis)
     rng = np.random.default_rng(0)
-    for _ in range(5):  # any multipliers at all, once verified_bound has scaled them, give a valid bound
-        lam = rng.exponential(size=prob.K + prob.J) * rng.choice([1e-3, 1.0, 1e3])
-        assert C.verified_bound(prob, t, lam) <= power * (1 + 1e-9)
-    assert C.verified_bound(prob, t, np.zeros(prob.K + prob.J)) == 0.0
+    for _ in range(5):  # any multipliers at all, once scaled, give a bound below every feasible power
+        lam = rng.exponential(size=f.size) * rng.choice([1e-3, 1.0, 1e3])
+        assert _verified_bound(A, Ag, Bn, f, lam) <= power * (1 + 1e-9)
+    assert _verified_bound(A, Ag, Bn, f, np.zeros(f.size)) == 0.0
+    # the rows are those of the exact model at x: <F_m, X> >= f_m for the rank-one X of x's beams
+    X = [np.outer(basis.conj().T @ w, (basis.conj().T @ w).conj()) for w in x.w]
+    X += [np.outer(basis.conj().T @ r, (basis.conj().T @ r).conj()) for r in x.r]
+    for m in range(f.size):
+        unit = np.zeros(f.size)
+        unit[m] = 1.0
+        lhs = sum(np.real(np.trace(L @ Xb)) for L, Xb in zip(_least_power_lhs(A, Ag, Bn, unit), X))
+        assert lhs >= f[m] - 1e-9 * abs(f[m])
 
 
-def test_the_echo_bounds_hold_at_a_feasible_point(feasible_slot):
-    prob, x = feasible_slot
-    if not prob.echo_qos:
-        assert C.echo_shortfall(prob, C.sensing_floors(prob)) == np.inf
-        assert np.all(C.echo_ceilings(prob, C.sensing_floors(prob)) == np.inf)
-        return
-    st = prob.state(x)
-    t = C.sensing_floors(prob)
-    _, e = _s_values(prob, x)
-    caps = C.echo_ceilings(prob, t)
-    assert np.all(e <= caps * (1 + 1e-7))  # the caps are necessary conditions of the echo QoS
-    ratio = C.echo_shortfall(prob, t)
-    # every UE's bound is above its SINR at any point meeting the floors, so the smallest is too
-    assert ratio * prob.gamma_ul >= np.min(st.sinr_ul_echo) * (1 - 1e-9)
-
-
-def test_a_slot_fast_leaves_not_found_is_certified_and_a_solved_one_is_not():
+def test_the_slots_fast_left_not_found_are_certified_now():
     rows = {r["index"]: r for r in json.loads((BENCH / "results" / "audit_infeasible_radar.json").read_text())}
-    # slot 28: 1.3 % short by SLSQP from seven starts, fast "not found"; slot 2: fast solved it
-    assert rows[28]["fast"] is None and not rows[28]["certified"] and rows[2]["fast"] is not None
-    out = C.certify(SlotProblem.at(*scenario(rows[28]), 1))
-    assert out["certified"] and 1.0 < out["bound"] < 1.2
-    assert not C.certify(SlotProblem.at(*scenario(rows[2]), 1))["certified"]
+    # slot 28: 1.3 % short by SLSQP from seven starts; slot 23 (echo): certified by the SDP, not the floors;
+    # slot 2: fast solved it
+    assert all(rows[i]["fast"] is None and not rows[i]["certified"] for i in (23, 28)) and rows[2]["fast"] is not None
+    bound, how = least_power_bound(SlotProblem.at(*scenario(rows[28]), 1))
+    assert how == "floors" and 1.0 < bound < 1.2
+    prob = SlotProblem.at(*scenario(rows[23]), 1)
+    bound, how = least_power_bound(prob)
+    assert how == "sdp" and 1.3 < bound < 1.5
+    log = Log()
+    x, ok = phase_one(prob, log)
+    assert not ok and log.certified and "needs at least 1.4" in log.certificate
+    with pytest.raises(at.InfeasibleError, match="1.4"):
+        at.optimize_beamforming(*scenario(rows[23]), 1, "fast")
+    assert not certify_infeasible.certify(SlotProblem.at(*scenario(rows[2]), 1))["certified"]
 
 
-def test_certify_refuses_psi_0():
+def test_psi_0_has_no_sensing_bound():
     sc = at.Scenario.paper()
+    prob = SlotProblem.at(sc, sc.position_of(3, 3), 0)
+    assert least_power_bound(prob) == (0.0, "psi = 0") and least_power_certificate(prob) == ""
     with pytest.raises(ValueError, match="psi must be 1"):
-        C.certify(SlotProblem.at(sc, sc.position_of(3, 3), 0))
+        certify_infeasible.certify(prob)

@@ -23,6 +23,7 @@ read this dict, and the rate-map cache key hashes the method's source.
 
 from __future__ import annotations
 
+import inspect
 import time
 
 import numpy as np
@@ -38,7 +39,8 @@ from .qos import psi0_rescue
 from .paper import solve_paper
 from .problem import SlotProblem, SlotState, VectorBeams
 from .result import BeamformingResult, MethodOutput, build_result
-from .feasibility import joint_sensing_certificate, phase_one, restore_feasibility, sensing_bound_certificate
+from .feasibility import (echo_ceilings, joint_sensing_certificate, least_power_certificate, phase_one,
+                          restore_feasibility, sensing_bound_certificate, sensing_floors)
 from .steps import Log, ascend, closed_form_wstep, fp_auxiliaries, initial_beams, socp_wstep, update_receivers
 
 __all__ = [
@@ -62,11 +64,29 @@ __all__ = [
     "socp_wstep",
     "update_receivers",
     # phase 1 and certificates (aisac_teach.beamforming.feasibility)
+    "echo_ceilings",
     "joint_sensing_certificate",
+    "least_power_certificate",
     "phase_one",
     "restore_feasibility",
     "sensing_bound_certificate",
+    "sensing_floors",
 ]
+
+def _check_options(method: str, options: dict) -> None:
+    """A clear error for an option the method does not take (rather than one naming its internal function)."""
+    try:
+        params = inspect.signature(METHODS[method]).parameters.values()
+    except (TypeError, ValueError):  # a registered callable without a signature: it checks its own options
+        return
+    if any(p.kind is p.VAR_KEYWORD for p in params):
+        return
+    allowed = [p.name for p in params if p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD)][1:]  # not prob
+    allowed = [n for n in allowed if n != "rng"]  # optimize_beamforming passes it (from seed)
+    unknown = sorted(set(options) - set(allowed))
+    if unknown:
+        raise TypeError(f"method {method!r} has no option {unknown[0]!r}; its options are: {', '.join(allowed)}")
+
 
 #: Beamforming methods: name -> ``method(prob: SlotProblem, *, rng: numpy.random.Generator, **options)
 #: -> MethodOutput``.  :func:`optimize_beamforming`, :func:`aisac_teach.rate_map` and the CLI read it.
@@ -143,6 +163,7 @@ def optimize_beamforming(
     psi = _check_psi(psi)
     check_method(method)
     t0 = time.perf_counter()
+    _check_options(method, options)
     prob = SlotProblem(scenario.params, channels(scenario, q), psi)
     out = METHODS[method](prob, rng=np.random.default_rng(seed), **options)
     if isinstance(out, MethodOutput) and out.x is None and psi == 0 and not out.certified_infeasible:

@@ -6,7 +6,9 @@ with psi = 1, restores the echo QoS (12c) and the sensing QoS (12a) by a convex-
 sequence of phase-1 SOCPs (:func:`restore_feasibility`, the sensing constraint linearised
 where the missing sensing power would be, :func:`_sensing_point`), and before saying "not
 found" tries the joint sensing certificate (:func:`joint_sensing_certificate`, an SDP
-relaxation over all J locations at once).  The :class:`~aisac_teach.beamforming.steps.Log`
+relaxation over all J locations at once) and then the least-power certificate
+(:func:`least_power_certificate`: the DL QoS, the sensing floors with clutter and the echo caps
+together, a verified dual bound).  The :class:`~aisac_teach.beamforming.steps.Log`
 says whether a failure is proven (``log.certified``, ``log.certificate``) or only "not
 found"; the methods copy that into their :class:`~aisac_teach.beamforming.result.MethodOutput`.
 """
@@ -19,7 +21,8 @@ from .problem import SlotProblem, VectorBeams
 from .receivers import mvdr, ul_interference_covariances
 from .steps import Log, _echo_weights, initial_beams, socp_wstep, update_receivers
 
-__all__ = ["joint_sensing_certificate", "phase_one", "restore_feasibility", "sensing_bound_certificate"]
+__all__ = ["echo_ceilings", "joint_sensing_certificate", "least_power_bound", "least_power_certificate", "phase_one", "restore_feasibility",
+           "sensing_bound_certificate", "sensing_floors"]
 
 
 def sensing_bound_certificate(prob: SlotProblem) -> list[str]:
@@ -79,6 +82,189 @@ def joint_sensing_certificate(prob: SlotProblem, log: Log | None = None) -> str:
                 f"clutter and the DL QoS (relaxation SDP: every location at most {100 * (1 + problem.value):.1f} % "
                 f"of what it needs)")
     return ""
+
+
+def sensing_floors(prob: SlotProblem, max_rounds: int = 500, rtol: float = 1e-12) -> np.ndarray:
+    """Lower bounds ``t_j`` on ``s_j = b_j^H (sum_k w_k w_k^H + r_j r_j^H) b_j`` (units of P_max) that (P1a) implies.
+
+    With its best (MVDR) combiner, location j's sensing SINR (eq. (9)) is
+    ``G_p |alpha_j|^2 s_j b_j^H C_j^{-1} b_j`` with ``C_j = I + sum_{i != j} |alpha_i|^2 s_i b_i b_i^H``
+    (scaled units).  ``b_j^H C_j^{-1} b_j`` falls as any ``s_i`` grows, so floors ``t_i <= s_i`` give
+    ``s_j >= gamma_sens / (G_p |alpha_j|^2 b_j^H C_j(t)^{-1} b_j)``: from ``t = 0`` (no clutter) the
+    iteration only rises and every iterate is a valid floor.  ``inf`` entries when the floors grow
+    without bound.  Empty when psi = 0.
+    """
+    if not prob.psi:
+        return np.zeros(0)
+    b, a2, J, Q = prob.b, prob.alpha_s**2, prob.J, prob.Q
+    outer = b[:, :, None] * b[:, None, :].conj()
+    t = np.zeros(J)
+    for _ in range(max_rounds):
+        new = np.empty(J)
+        for j in range(J):
+            others = [i for i in range(J) if i != j]
+            C = np.eye(Q) + np.tensordot(a2[others] * t[others], outer[others], axes=1)
+            new[j] = prob.gamma_sens / (prob.gp * a2[j] * float(np.real(b[j].conj() @ np.linalg.solve(C, b[j]))))
+        settled = np.all(np.abs(new - t) <= rtol * np.abs(new))
+        t = new
+        if settled:
+            break
+        if np.any(t > 1e12):
+            return np.full(J, np.inf)
+    return t
+
+
+def echo_ceilings(prob: SlotProblem, t: np.ndarray) -> np.ndarray:
+    """Upper bounds ``E_j`` on ``e_j = b_j^H S b_j`` (units of P_max, S the whole transmit covariance) from the echo QoS.
+
+    UE k's UL SINR with the echo and its best combiner, ``g_k(e) = hu_k^H (B_k + sum_j |alpha_j|^2 e_j
+    b_j b_j^H)^{-1} hu_k``, falls as any ``e_j`` grows; with the other locations at their floors
+    ``t`` (``e_i >= s_i >= t_i``) and, by Sherman-Morrison, ``M = B_k + sum_{i != j} |alpha_i|^2 t_i b_i b_i^H``,
+    ``A = hu_k^H M^{-1} hu_k``, ``c = |b_j^H M^{-1} hu_k|^2``, ``d = b_j^H M^{-1} b_j``, ``x = |alpha_j|^2 e_j``:
+    ``g_k >= gamma_ul`` iff ``x (c - (A - gamma_ul) d) <= A - gamma_ul``.  ``E_j`` is the smallest cap over
+    the UEs: ``inf`` without the echo QoS (``ul_qos="clean"``) or where ``g_k`` never reaches the floor,
+    ``-inf`` where it misses the floor at ``e_j = 0``.
+    """
+    J = prob.J
+    if not prob.echo_qos:
+        return np.full(J, np.inf)
+    if not np.all(np.isfinite(t)):
+        return np.full(J, -np.inf)
+    hu, b, a2, gam = prob.hu, prob.b, prob.alpha_s**2, prob.gamma_ul
+    caps = np.full(J, np.inf)
+    for k in range(prob.K):
+        others = [i for i in range(prob.K) if i != k]
+        B = np.eye(prob.Q) + hu[others].T @ hu[others].conj()
+        for j in range(J):
+            M = B + sum(a2[i] * t[i] * np.outer(b[i], b[i].conj()) for i in range(J) if i != j)
+            Mh, Mb = np.linalg.solve(M, hu[k]), np.linalg.solve(M, b[j])
+            room = float(np.real(hu[k].conj() @ Mh)) - gam
+            c, d = float(np.abs(b[j].conj() @ Mh) ** 2), float(np.real(b[j].conj() @ Mb))
+            if room < 0:
+                caps[j] = -np.inf
+            elif c - room * d > 0:
+                caps[j] = min(caps[j], room / (c - room * d) / a2[j])
+    return caps
+
+
+def _least_power_rows(prob: SlotProblem, t: np.ndarray, caps: np.ndarray, basis: np.ndarray):
+    """The least-power SDP's constraints ``<F_m, X> >= f_m`` in the subspace ``basis`` (Q, d), by block.
+
+    Blocks ``0..K-1`` are the W_k, ``K..K+J-1`` the R_j.  Rows: the K DL floors (12b)
+    ``hd_k^H W_k hd_k / gamma_dl - sum_{i != k} hd_k^H W_i hd_k - sum_j hd_k^H R_j hd_k >= 1`` divided by
+    ``||hd_k||^2``; the J sensing floors ``b_j^H (sum W + R_j) b_j >= t_j`` and the J caps
+    ``b_j^H S b_j <= caps_j``, divided by ``||b_j||^2``.  Returns ``(A, Ag, Bn, f)``: the projected unit
+    directions ``A_k`` (K, d, d), ``A_k / gamma_dl``, ``B_j`` (J, d, d) and ``f`` (K + 2J,).
+    """
+    def unit(v):
+        x = basis.conj().T @ v
+        return np.outer(x, x.conj()) / np.vdot(v, v).real
+
+    A = np.array([unit(h) for h in prob.hd])
+    Bn = np.array([unit(bj) for bj in prob.b])
+    nh, nb = np.sum(np.abs(prob.hd) ** 2, axis=1), np.sum(np.abs(prob.b) ** 2, axis=1)
+    return A, A / prob.gamma_dl, Bn, np.concatenate([1.0 / nh, t / nb, -caps / nb])
+
+
+def _least_power_lhs(A, Ag, Bn, lam) -> list:
+    """``L_b = sum_m lam_m F_m^(b)`` of every block for multipliers ``lam`` (numbers or cvxpy variables)."""
+    K, J = len(A), len(Bn)
+    y, z, nu = lam[:K], lam[K:K + J], lam[K + J:]
+    out = []
+    for blk in range(K + J):
+        L = -sum(y[k] * A[k] for k in range(K) if k != blk) - sum(nu[j] * Bn[j] for j in range(J))
+        if blk < K:
+            L = L + y[blk] * Ag[blk] + sum(z[j] * Bn[j] for j in range(J))
+        else:
+            L = L + z[blk - K] * Bn[blk - K]
+        out.append(L)
+    return out
+
+
+_LEAST_POWER_SDP: dict = {}
+
+
+def least_power_bound(prob: SlotProblem, log: Log | None = None, cap: float = 10.0) -> tuple[float, str]:
+    """A verified lower bound on the least power (units of P_max) that meets (12b), (P1a) and the echo QoS, and how.
+
+    The relaxation: W_k, R_j PSD (rank dropped), every DL floor (12b) exact, each location's
+    sensing power above its floor with the clutter of the others (:func:`sensing_floors`), the
+    echo the UL floors allow (:func:`echo_ceilings`, with ``ul_qos="echo"``) and
+    ``b_j^H S b_j <= ||b_j||^2`` (implied by ``tr S <= P_max``), minimising ``sum tr W_k + sum tr R_j``.
+    First the floors alone: ``tr S >= b_j^H S b_j / ||b_j||^2 >= t_j / ||b_j||^2`` (``how = "floors"``),
+    and an echo cap below a floor (``inf``, ``"echo caps"``).  Otherwise the SDP's dual
+    (``max f^T lam``, ``lam >= 0``, ``L_b(lam) <= I`` per block, objective capped at ``cap``) is
+    solved by Clarabel and not trusted: the multipliers are clipped at 0 and scaled until every
+    ``L_b <= I`` holds by the eigenvalues computed here, which makes ``f^T lam`` a weak-duality
+    lower bound whatever the solver's accuracy (``"sdp"``; ``0.0, "solver failed"`` if it gave nothing).
+    Returns ``(0.0, "psi = 0")`` when psi = 0.
+    """
+    import cvxpy as cp
+
+    from .sdp_steps import _herm, _solve, _subspace  # at first use: cvxpy takes seconds to import
+
+    log = Log() if log is None else log
+    if not prob.psi:
+        return 0.0, "psi = 0"
+    t = sensing_floors(prob)
+    if not np.all(np.isfinite(t)):
+        return np.inf, "floors"
+    nb = np.sum(np.abs(prob.b) ** 2, axis=1)
+    floors = float(np.max(t / nb))
+    if floors > 1.0:
+        return floors, "floors"
+    echo_caps = echo_ceilings(prob, t)
+    if np.any(echo_caps < t):
+        return np.inf, "echo caps"
+    basis = _subspace(prob)
+    K, J, d = prob.K, prob.J, basis.shape[1]
+    A, Ag, Bn, f = _least_power_rows(prob, t, np.minimum(echo_caps, nb), basis)
+    if (K, J, d) not in _LEAST_POWER_SDP:
+        lam = cp.Variable(K + 2 * J, nonneg=True)
+        pa = [cp.Parameter((d, d), hermitian=True) for _ in range(K)]
+        pg = [cp.Parameter((d, d), hermitian=True) for _ in range(K)]
+        pb = [cp.Parameter((d, d), hermitian=True) for _ in range(J)]
+        pf = cp.Parameter(K + 2 * J)
+        cons = [pf @ lam <= cap] + [np.eye(d) - L >> 0 for L in _least_power_lhs(pa, pg, pb, lam)]
+        _LEAST_POWER_SDP[(K, J, d)] = (cp.Problem(cp.Maximize(pf @ lam), cons), lam, pa, pg, pb, pf)
+    problem, lam, pa, pg, pb, pf = _LEAST_POWER_SDP[(K, J, d)]
+    for par, val in zip(pa + pg + pb, list(A) + list(Ag) + list(Bn)):
+        par.value = _herm(val)
+    pf.value = f
+    if not _solve(problem, log, "least-power-certificate") or lam.value is None:
+        return 0.0, "solver failed"
+    return max(floors, _verified_bound(A, Ag, Bn, f, lam.value)), "sdp"
+
+
+def least_power_certificate(prob: SlotProblem, log: Log | None = None) -> str:
+    """Certify that no beams within P_max meet the DL QoS (12b) and the sensing QoS (P1a) (and the echo QoS): or "".
+
+    :func:`least_power_bound` above 1.  On the 40 hard radar-model slots of
+    ``benchmarks/audit_infeasible.py`` it proves 9 of the 10 where no feasible point was found (8 by
+    the sensing floors with clutter alone), and it exceeds 1 on none of the 24 that fast solved
+    (``benchmarks/results/certify_infeasible.md``).  Stronger than :func:`joint_sensing_certificate`,
+    which drops the DL QoS and the clutter.
+    """
+    bound, how = least_power_bound(prob, log)
+    if not bound > 1.0 + 1e-6:
+        return ""
+    if how == "echo caps":
+        return ("the echo QoS (12c) caps the power towards a sensing location below what its sensing QoS (P1a) "
+                "needs with the clutter of the other locations")
+    if how == "floors":
+        return (f"(P1a): with the clutter of the other locations, a sensing location needs {bound:.4g} x P_max "
+                "on its direction")
+    return (f"no beams within P_max meet the DL QoS (12b) and the sensing QoS (P1a)"
+            f"{' and the echo QoS (12c)' if prob.echo_qos else ''} together: their SDP relaxation, with the "
+            f"clutter of the other locations, needs at least {bound:.4g} x P_max (a verified dual bound)")
+
+
+def _verified_bound(A, Ag, Bn, f, lam) -> float:
+    """``f^T lam`` after clipping ``lam`` at 0 and scaling it until ``L_b(lam) <= I`` in every block (weak duality)."""
+    lam = np.maximum(np.asarray(lam, float), 0.0)
+    top = max(np.linalg.eigvalsh(0.5 * (L + L.conj().T))[-1] for L in _least_power_lhs(A, Ag, Bn, lam))
+    scale = min(1.0, 1.0 / top) if top > 0 else 1.0
+    return float(scale * (1.0 - 1e-9) * (f @ lam))
 
 
 def _sensing_point(prob: SlotProblem, x: VectorBeams) -> VectorBeams:
@@ -166,7 +352,9 @@ def phase_one(prob: SlotProblem, log: Log | None = None, start: VectorBeams | No
     With psi = 1 the sensing bound of :func:`sensing_bound_certificate` certifies
     hopeless locations; otherwise :func:`restore_feasibility` looks for a point
     meeting the echo QoS (``ul_qos='echo'``) and the sensing QoS (12a), from
-    ``start`` (if given and meeting the DL QoS) and then from the least-power point.
+    ``start`` (if given and meeting the DL QoS) and then from the least-power point; when it
+    finds none, :func:`joint_sensing_certificate` and :func:`least_power_certificate` may prove that
+    none exists.
     ``log.certified`` / ``log.certificate`` say whether a failure is proven or only
     "not found".  When no feasible point is found, the last point is returned so
     that the caller can report which constraints fail.
@@ -211,7 +399,7 @@ def phase_one(prob: SlotProblem, log: Log | None = None, start: VectorBeams | No
             if ok:
                 return y, True
         x = y
-        joint = joint_sensing_certificate(prob, log)
+        joint = joint_sensing_certificate(prob, log) or least_power_certificate(prob, log)
         if joint:
             log.certified, log.certificate = True, joint
             return x, False

@@ -120,6 +120,22 @@ class SlotProblem:
         s = np.diag(vu).copy()
         return s, vu.sum(axis=1) - s + np.sum(np.abs(v) ** 2, axis=1)
 
+    def _ul_sinrs(self, v, bSb):
+        """UL SINRs with and without the echo (eq. (7)) of combiners v, the echo sources ``bSb = b_i^H S b_i`` (None: psi = 0)."""
+        s, clean = self.ul_clean_terms(v)
+        sinr_ulc = s / clean
+        if bSb is None:
+            return sinr_ulc.copy(), sinr_ulc
+        return s / (clean + self.echo_weights(v) @ bSb), sinr_ulc
+
+    def ul_sinrs(self, x: VectorBeams, v=None):
+        """``(sinr_ul_echo, sinr_ul_clean)`` of ``state(x)`` with x's combiners replaced by ``v``, without the rest of the state."""
+        v = x.v if v is None else v
+        if not self.psi:
+            return self._ul_sinrs(v, None)
+        bSb = np.sum(np.abs(self.b.conj() @ x.w.T) ** 2, axis=1) + np.sum(np.abs(self.b.conj() @ x.r.T) ** 2, axis=1)
+        return self._ul_sinrs(v, bSb)
+
     def state(self, x: VectorBeams) -> SlotState:
         """All SINRs, the objective (natural log) and the constraint slacks of (P1a)-(P1d)."""
         psi = self.psi
@@ -128,19 +144,15 @@ class SlotProblem:
         gr = np.abs(self.hd.conj() @ r.T) ** 2 if psi else np.zeros((self.K, 0))
         sig = np.diag(g)
         sinr_dl = sig / (g.sum(axis=1) - sig + gr.sum(axis=1) + 1.0)
-        s, clean = self.ul_clean_terms(v)
-        sinr_ulc = s / clean
         # b_i^H S b_i = sum_k |b_i^H w_k|^2 + psi sum_l |b_i^H r_l|^2, without forming S
         bw = np.sum(np.abs(self.b.conj() @ w.T) ** 2, axis=1)  # sum_k |b_i^H w_k|^2
         if psi:
             brl = np.abs(self.b.conj() @ r.T) ** 2  # |b_i^H r_l|^2
             bSb = bw + brl.sum(axis=1)
-            echo = self.echo_weights(v) @ bSb
-            sinr_ule = s / (clean + echo)
             br = np.diag(brl).copy()
         else:
-            sinr_ule = sinr_ulc.copy()
-            br = np.zeros(self.J)
+            bSb, br = None, np.zeros(self.J)
+        sinr_ule, sinr_ulc = self._ul_sinrs(v, bSb)
         # sensing: Phi_{j,i} = |alpha_s_i|^2 |u_j^H b_i|^2 b_i^H (psi r_i r_i^H + sum_k w_k w_k^H) b_i
         ub = np.abs(u.conj() @ self.b.T) ** 2  # |u_j^H b_i|^2
         phi = ub * (self.alpha_s**2 * (bw + br))[None, :]

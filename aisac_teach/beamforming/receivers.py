@@ -48,7 +48,8 @@ def echo_covariance(ch: Channels, S) -> np.ndarray:
 
     ``tr(G_j^H V G_j S) = v^H G_j S G_j^H v`` for V = v v^H.
     """
-    return np.einsum("jab,bc,jdc->ad", ch.G, S, ch.G.conj(), optimize=True)
+    # G S G^H by matrix products: einsum's contraction path costs 8x more at these sizes
+    return np.sum(ch.G @ S @ np.swapaxes(ch.G, -1, -2).conj(), axis=0)
 
 
 def ul_interference_covariances(params, ch: Channels, S, psi: int):
@@ -69,7 +70,7 @@ def ul_interference_covariances(params, ch: Channels, S, psi: int):
 def sensing_interference_covariances(params, ch: Channels, W_sum, R, psi: int) -> np.ndarray:
     """``C_j = sum_{i != j} G_i (psi R_i + sum_k W_k) G_i^H + sigma^2 I`` for each j, shape (J, Q, Q)."""
     T = W_sum[None] + psi * R
-    GTG = np.einsum("iab,ibc,idc->iad", ch.G, T, ch.G.conj(), optimize=True)
+    GTG = ch.G @ T @ np.swapaxes(ch.G, -1, -2).conj()
     return GTG.sum(axis=0)[None] - GTG + params.noise_w * np.eye(params.Q)[None]
 
 

@@ -76,16 +76,17 @@ def update_receivers(prob: SlotProblem, x: VectorBeams) -> VectorBeams:
     y = x.copy()
     y.v = v_new
     if prob.psi:
-        W_sum = prob.params.pmax_w * np.einsum("ka,kb->ab", x.w, x.w.conj())
+        W_sum = prob.params.pmax_w * (x.w.T @ x.w.conj())
         R = prob.params.pmax_w * x.r[:, :, None] * x.r[:, None, :].conj()
         y.u = sensing_combiners(prob.params, prob.ch, W_sum, R, 1)
-    old, new = prob.state(x), prob.state(y)
+    # only the UL SINRs change with V (one shared echo source b^H S b; the rest of the state is not needed)
+    (e_old, c0), (e_new, c1) = prob.ul_sinrs(x), prob.ul_sinrs(x, v_new)
     # UE k's UL terms depend on v_k only: choose per UE (feasible first, then rate).
     a0, a1, a2 = prob.weights
-    rate_old = a1 * np.log1p(old.sinr_ul_echo) + a2 * np.log1p(old.sinr_ul_clean)
-    rate_new = a1 * np.log1p(new.sinr_ul_echo) + a2 * np.log1p(new.sinr_ul_clean)
-    c_old = old.sinr_ul_echo if prob.echo_qos else old.sinr_ul_clean
-    c_new = new.sinr_ul_echo if prob.echo_qos else new.sinr_ul_clean
+    rate_old = a1 * np.log1p(e_old) + a2 * np.log1p(c0)
+    rate_new = a1 * np.log1p(e_new) + a2 * np.log1p(c1)
+    c_old = e_old if prob.echo_qos else c0
+    c_new = e_new if prob.echo_qos else c1
     ok_old, ok_new = c_old >= prob.gamma_ul, c_new >= prob.gamma_ul
     take_new = np.where(ok_new == ok_old, np.where(ok_new, rate_new >= rate_old, c_new >= c_old), ok_new)
     y.v = np.where(take_new[:, None], v_new, x.v)

@@ -73,6 +73,7 @@ __all__ = [
     "sensing_floors",
 ]
 
+
 def _check_options(method: str, options: dict) -> None:
     """A clear error for an option the method does not take (rather than one naming its internal function)."""
     try:

@@ -21,8 +21,8 @@ from .problem import SlotProblem, VectorBeams
 from .receivers import mvdr, ul_interference_covariances
 from .steps import Log, _echo_weights, initial_beams, socp_wstep, update_receivers
 
-__all__ = ["echo_ceilings", "joint_sensing_certificate", "least_power_bound", "least_power_certificate", "phase_one", "restore_feasibility",
-           "sensing_bound_certificate", "sensing_floors"]
+__all__ = ["echo_ceilings", "joint_sensing_certificate", "least_power_bound", "least_power_certificate", "phase_one",
+           "restore_feasibility", "sensing_bound_certificate", "sensing_floors"]
 
 
 def sensing_bound_certificate(prob: SlotProblem) -> list[str]:
@@ -122,7 +122,7 @@ def echo_ceilings(prob: SlotProblem, t: np.ndarray) -> np.ndarray:
     ``t`` (``e_i >= s_i >= t_i``) and, by Sherman-Morrison, ``M = B_k + sum_{i != j} |alpha_i|^2 t_i b_i b_i^H``,
     ``A = hu_k^H M^{-1} hu_k``, ``c = |b_j^H M^{-1} hu_k|^2``, ``d = b_j^H M^{-1} b_j``, ``x = |alpha_j|^2 e_j``:
     ``g_k >= gamma_ul`` iff ``x (c - (A - gamma_ul) d) <= A - gamma_ul``.  ``E_j`` is the smallest cap over
-    the UEs: ``inf`` without the echo QoS (``ul_qos="clean"``) or where ``g_k`` never reaches the floor,
+    the UEs: ``inf`` without the echo QoS (``ul_qos="clean"``) or where ``g_k`` never falls below the floor,
     ``-inf`` where it misses the floor at ``e_j = 0``.
     """
     J = prob.J

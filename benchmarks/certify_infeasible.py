@@ -60,7 +60,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from audit_infeasible import scenario  # noqa: E402  (the audits' slots, rebuilt the same way)
+from audit_infeasible import _thresholds, scenario  # noqa: E402  (the audits' slots, rebuilt the same way)
 from bench_beamforming import cpu_model, write_report  # noqa: E402
 
 from aisac_teach.beamforming.problem import SlotProblem  # noqa: E402
@@ -300,7 +300,7 @@ def report(rows: list[dict], argv_shown: str, seconds: float) -> list[str]:
                   "| floors alone need (x P_max) | least power >= (x P_max) | best UL SINR with echo / floor <= | certified |",
                   "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
         for r in sub:
-            th = ", ".join(f"{k.removeprefix('sinr_').removesuffix('_min_db')} {v:.1f}" for k, v in r["thresholds_db"].items())
+            th = _thresholds(r)
             margin = "-" if r["slsqp_margin"] is None else f"{r['slsqp_margin']:.4f}"
             lines.append(f"| {r['index']} | {r['ul_qos']} | {th} | {r['altitude_m']:.0f} | {r['fast_verdict']} | {margin} | "
                          f"{r['relax_clutter_factor']:.3f} | {r['relax_floors']:.4f} | {r['relax_bound']:.4f} | "

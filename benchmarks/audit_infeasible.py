@@ -167,11 +167,14 @@ def fmt(v, spec=".3f") -> str:
     return "-" if v is None else format(v, spec)
 
 
+def verdict(row: dict) -> str:
+    """What fast did on one audited slot: "solved", "certified" (infeasible) or "not found"."""
+    return "solved" if row["fast"] is not None else "certified" if row["certified"] else "not found"
+
+
 def report(rows: list[dict], a: argparse.Namespace, seconds: float) -> list[str]:
     """The markdown report of ``rows`` (in slot order) for the command line ``a``."""
-    solved = [r for r in rows if r["fast"] is not None]
-    certified = [r for r in rows if r["fast"] is None and r["certified"]]
-    not_found = [r for r in rows if r["fast"] is None and not r["certified"]]
+    solved, certified, not_found = ([r for r in rows if verdict(r) == v] for v in ("solved", "certified", "not found"))
     control = [r for r in solved if r["slsqp_feasible"] is not None]
     fields, (lo, hi) = HARD[a.model]
     lines = [f"# Does `method=\"fast\"` miss feasible psi = 1 slots? ({a.model} sensing model, "
@@ -196,9 +199,8 @@ def report(rows: list[dict], a: argparse.Namespace, seconds: float) -> list[str]
              "| slot | altitude m | ul_qos | thresholds dB | cell | fast | fast bit/s/Hz | SLSQP best margin | SLSQP feasible |",
              "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in rows:
-        verdict = "solved" if r["fast"] is not None else "certified" if r["certified"] else "not found"
         lines.append(f"| {r['index']} | {r['altitude_m']:.0f} | {r['ul_qos']} | {_thresholds(r)} | {tuple(r['cell'])} | "
-                     f"{verdict} | {fmt(r['fast'])} | {fmt(r['slsqp_margin'], '.4f')} | "
+                     f"{verdict(r)} | {fmt(r['fast'])} | {fmt(r['slsqp_margin'], '.4f')} | "
                      f"{'-' if r['slsqp_feasible'] is None else ('yes, from ' + r['slsqp_from']) if r['slsqp_feasible'] else 'no'} |")
     return lines
 
@@ -237,9 +239,8 @@ def main(argv=None) -> int:
         rows = []
         for r in pool.map(audit, jobs):
             rows.append(r)
-            verdict = ("solved" if r["fast"] is not None else "certified infeasible" if r["certified"] else "not found")
             print(f"h={r['altitude_m']:.0f} {r['ul_qos']:5s} {_thresholds(r)} cell={r['cell']}: fast "
-                  f"{verdict}" + ("" if r["slsqp_feasible"] is None else
+                  f"{verdict(r)}" + ("" if r["slsqp_feasible"] is None else
                                   f"; SLSQP {'FEASIBLE' if r['slsqp_feasible'] else 'none'}, best margin "
                                   f"{r['slsqp_margin']:.3f}"), flush=True)
     lines = report(rows, a, time.perf_counter() - t0)

@@ -33,7 +33,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from audit_infeasible import _thresholds, scenario  # noqa: E402  (the audits' slots, rebuilt the same way)
+from audit_infeasible import _thresholds, scenario, verdict  # noqa: E402  (the audits' slots, rebuilt the same way)
 from bench_beamforming import cpu_model, write_report  # noqa: E402
 
 from aisac_teach.beamforming.feasibility import least_power_bound  # noqa: E402
@@ -51,10 +51,6 @@ def certify(prob: SlotProblem) -> dict:
     t0 = time.perf_counter()
     bound, how = least_power_bound(prob)
     return {"bound": bound, "how": how, "certified": bool(bound > 1.0 + 1e-6), "certify_s": time.perf_counter() - t0}
-
-
-def verdict(row: dict) -> str:
-    return "solved" if row["fast"] is not None else "certified" if row["certified"] else "not found"
 
 
 def run(paths) -> list[dict]:

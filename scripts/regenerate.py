@@ -201,10 +201,16 @@ def update_record(times: list[tuple[str, float]], calibration_ms: float, jobs: i
 
 
 def run(label: str, cmd: list[str]) -> float:
-    """Run one step (its output streams through); returns its seconds; raises if it fails."""
+    """Run one step (its output streams through); returns its seconds; raises if it fails.
+
+    The chapters run without ``AISAC_TEACH_CACHE``: their stored outputs must be what a run with
+    the default cache prints (the reproduce chapter names the cache it looked in), while the data
+    steps keep a cache set for a long regeneration (CONTRIBUTING: resuming one).
+    """
     print(f"== {label}: {shown(cmd)}", flush=True)
+    env = {k: v for k, v in os.environ.items() if not (label == CHAPTERS and k == "AISAC_TEACH_CACHE")}
     t0 = time.perf_counter()
-    subprocess.run(cmd, cwd=ROOT, check=True)
+    subprocess.run(cmd, cwd=ROOT, check=True, env=env)
     return time.perf_counter() - t0
 
 

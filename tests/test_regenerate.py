@@ -107,6 +107,21 @@ def test_a_resumed_run_with_no_record_leaves_the_record_alone(regen, monkeypatch
     assert "not recorded: --no-record" in capsys.readouterr().out
 
 
+def test_the_chapters_run_with_the_default_cache_and_the_data_steps_with_the_one_set(regen, monkeypatch, tmp_path):
+    # the reproduce chapter prints the cache it looked in: stored outputs from a run with a private
+    # cache would fail strict nbval wherever the default one is used
+    seen = tmp_path / "seen.txt"
+    report = f"import os; open({str(seen)!r}, 'a').write(os.environ.get('AISAC_TEACH_CACHE', '-') + chr(10))"
+    monkeypatch.setenv("AISAC_TEACH_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setattr(regen, "plan", lambda everything, jobs: [("first.json", [sys.executable, "-c", report])])
+    monkeypatch.setattr(regen, "SCRIPTS", tmp_path)
+    (tmp_path / "run_notebooks.py").write_text(report)
+    monkeypatch.setattr(regen, "calibrate_ms", lambda: 40.0)
+    monkeypatch.setattr(regen, "RECORD", tmp_path / "times.json")
+    assert regen.main(["--jobs", "2"]) == 0
+    assert seen.read_text().splitlines() == [str(tmp_path / "cache"), "-"]
+
+
 def test_the_estimate_scales_each_recorded_step_by_its_own_calibration(regen):
     record = {"steps": {"a.json": {"seconds": 100.0, "calibration_ms": 20.0, "jobs": 2},
                         "b.json": {"seconds": 30.0, "calibration_ms": 60.0, "jobs": 2}}}

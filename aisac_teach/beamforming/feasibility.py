@@ -239,7 +239,7 @@ def least_power_bound(prob: SlotProblem, log: Log | None = None, cap: float = 10
 def least_power_certificate(prob: SlotProblem, log: Log | None = None) -> str:
     """Certify that no beams within P_max meet the DL QoS (12b) and the sensing QoS (P1a) (and the echo QoS): or "".
 
-    :func:`least_power_bound` above 1.  On the 40 hard radar-model slots of
+    ``feasibility.least_power_bound`` above 1.  On the 40 hard radar-model slots of
     ``benchmarks/audit_infeasible.py`` it proves 9 of the 10 where no feasible point was found (8 by
     the sensing floors with clutter alone), and it exceeds 1 on none of the 24 that fast solved
     (``benchmarks/results/certify_infeasible.md``).  Stronger than :func:`joint_sensing_certificate`,

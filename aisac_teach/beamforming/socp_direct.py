@@ -43,6 +43,10 @@ def _settings():
 
         s = clarabel.DefaultSettings()
         s.verbose = False
+        # the rows are scaled by hand (the echo and sensing auxiliaries below): Clarabel's own
+        # equilibration took 17 iterations where 10 do (median, printed-model echo steps), the
+        # same optimum to 5e-9 relative (benchmarks/results/socp_step.md)
+        s.equilibrate_enable = False
         _SETTINGS = s
     return _SETTINGS
 
@@ -62,6 +66,27 @@ def _rotated(y_rows, t_col, n):
     A[1, t_col], b[1] = -1.0, -1.0  # s1 = t - 1
     A[2:] = -2.0 * y_rows
     return A, b
+
+
+def _stack_csc(blocks, n):
+    """The rows of ``blocks`` (dense arrays or triplets ``(rows, cols, values, number of rows)``) as one CSC matrix.
+
+    The same matrix as ``csc_matrix(vstack(dense blocks))`` (sorted indices, no stored zeros), built
+    from each block's nonzeros: the dense stack of every cone's rows was a third of a step's set-up.
+    """
+    rows, cols, vals, r0 = [], [], [], 0
+    for blk in blocks:
+        if isinstance(blk, tuple):
+            i, j, v, m = blk
+        else:
+            i, j = np.nonzero(blk)
+            v, m = blk[i, j], blk.shape[0]
+        rows.append(i + r0), cols.append(j), vals.append(v)
+        r0 += m
+    A = sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(r0, n))
+    A.eliminate_zeros()
+    A.sort_indices()
+    return A
 
 
 def solve_surrogate_step(prob, beta, Phi, F_weights=None, sensing_data=None):
@@ -97,10 +122,13 @@ def solve_surrogate_step(prob, beta, Phi, F_weights=None, sensing_data=None):
     ev, U = np.linalg.eigh(0.5 * (Phi + Phi.conj().T))
     LH = (U * np.sqrt(ev.clip(min=0))[None, :]).conj().T
     LHr = np.block([[LH.real, -LH.imag], [LH.imag, LH.real]])
-    Aeq = np.zeros((ny, n))
-    for c in range(ncol):
-        Aeq[ycol(c).start - nz:ycol(c).stop - nz, col(c)] = -LHr
-        Aeq[ycol(c).start - nz:ycol(c).stop - nz, ycol(c)] = np.eye(2 * Q)
+    # y_c - L^H z_c = 0 for every column: the same -LHr block on the diagonal blocks of z, I on y's
+    # (as triplets (rows, cols, values, number of rows): scipy's block constructors cost more than the rest)
+    i_blk, j_blk = (ix.ravel() for ix in np.indices((2 * Q, 2 * Q)))
+    offs = np.repeat(2 * Q * np.arange(ncol), i_blk.size)
+    Aeq = (np.concatenate([offs + np.tile(i_blk, ncol), np.arange(ny)]),
+           np.concatenate([offs + np.tile(j_blk, ncol), nz + np.arange(ny)]),
+           np.concatenate([np.tile(-LHr.ravel(), ncol), np.ones(ny)]), ny)
 
     A_blocks, b_blocks, cones = [Aeq], [np.zeros(ny)], [clarabel.ZeroConeT(ny)]
     gam = np.sqrt(prob.gamma_dl)
@@ -119,8 +147,7 @@ def solve_surrogate_step(prob, beta, Phi, F_weights=None, sensing_data=None):
         b_blocks.append(b)
         cones.append(clarabel.SecondOrderConeT(A.shape[0]))
     # (12d): ||z|| <= 1
-    A = np.zeros((1 + nz, n))
-    A[1:, :nz] = -np.eye(nz)
+    A = (1 + np.arange(nz), np.arange(nz), -np.ones(nz), 1 + nz)
     b = np.zeros(1 + nz)
     b[0] = 1.0
     A_blocks.append(A)
@@ -178,7 +205,7 @@ def solve_surrogate_step(prob, beta, Phi, F_weights=None, sensing_data=None):
         A_blocks.insert(1, np.array(lin_A))
         b_blocks.insert(1, np.array(lin_b))
         cones.insert(1, clarabel.NonnegativeConeT(len(lin_A)))
-    A = sp.csc_matrix(np.vstack(A_blocks))
+    A = _stack_csc(A_blocks, n)
     b = np.concatenate(b_blocks)
     t0 = time.perf_counter()
     try:

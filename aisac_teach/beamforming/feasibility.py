@@ -136,7 +136,9 @@ def echo_ceilings(prob: SlotProblem, t: np.ndarray) -> np.ndarray:
         others = [i for i in range(prob.K) if i != k]
         B = np.eye(prob.Q) + hu[others].T @ hu[others].conj()
         for j in range(J):
-            M = B + sum(a2[i] * t[i] * np.outer(b[i], b[i].conj()) for i in range(J) if i != j)
+            wts = a2 * t
+            wts[j] = 0.0  # the other locations at their floors
+            M = B + (b.T * wts) @ b.conj()
             Mh, Mb = np.linalg.solve(M, hu[k]), np.linalg.solve(M, b[j])
             room = float(np.real(hu[k].conj() @ Mh)) - gam
             c, d = float(np.abs(b[j].conj() @ Mh) ** 2), float(np.real(b[j].conj() @ Mb))

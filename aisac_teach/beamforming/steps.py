@@ -120,9 +120,7 @@ def fp_auxiliaries(prob: SlotProblem, x: VectorBeams):
     Phi = np.einsum("k,ka,kb->ab", np.abs(y) ** 2, hd, hd.conj())
     if prob.psi and a1 > 0:
         # UL with echo: ratio s / (s + c + e(S)); QT with constant numerator
-        vu = np.abs(np.einsum("ka,ia->ki", x.v.conj(), prob.hu)) ** 2
-        s = np.diag(vu)
-        clean = vu.sum(axis=1) - s + np.sum(np.abs(x.v) ** 2, axis=1)
+        s, clean = prob.ul_clean_terms(x.v)
         m = prob.echo_weights(x.v)  # (K, J)
         bSb = np.einsum("ja,ab,jb->j", prob.b.conj(), prob.transmit_cov(x.w, x.r), prob.b).real
         echo = m @ bSb
@@ -173,9 +171,7 @@ def _echo_weights(prob: SlotProblem, x: VectorBeams):
 
     With V fixed, UE k meets (12c) iff ``sum_j m_kj b_j^H S b_j <= budget_k``.
     """
-    vu = np.abs(np.einsum("ka,ia->ki", x.v.conj(), prob.hu)) ** 2
-    s = np.diag(vu)
-    clean = vu.sum(axis=1) - s + np.sum(np.abs(x.v) ** 2, axis=1)
+    s, clean = prob.ul_clean_terms(x.v)
     budget = s / prob.gamma_ul - clean
     if np.any(budget <= 0):
         return None

@@ -93,8 +93,10 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
     4. With ``ul_qos="echo"`` (``dark=True``), when no candidate met the QoS or a polish stopped
        at a constraint: the starts of :func:`aisac_teach.beamforming.dark.dark_starts` (the DL
        optimum with chosen sensing directions kept dark) are polished too, and the best
-       feasible point of steps 2-4 is returned (at 3 of 8 echo slots of the benchmark 12-17 %
-       above step 3 alone, never below it).
+       feasible point of steps 2-4 goes on (at 3 of 8 echo slots of the benchmark 12-17 %
+       above step 3 alone).  When a dark start wins, the point without it is finished by steps
+       5 and 6 as well and returned if it ends higher, so ``dark=True`` never ends below
+       ``dark=False``.
 
     5. With psi = 1, up to ``power_rounds`` (3) rounds of the power step and the constrained
        ascent from the best point (:func:`_power_rounds`), each kept only if it gains.
@@ -226,14 +228,32 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
                 closest = update_receivers(prob, closest)
             elif closest is None:
                 closest = base
+    runner_up = None
     if dark_best is not None and (best is None or dark_obj > best_obj):  # dark_best is feasible
+        # the point without dark starts is finished too (steps 5 and 6 below) and kept if it ends higher:
+        # the rounds can take it further than the dark start, so comparing before them could end below
+        # dark=False (48.66 against 45.68 nats at the echo slot of tests/test_dark.py, h = 200 m)
+        runner_up = None if best is None else (best, best_hist)
         best, best_hist, closest = dark_best, dark_hist, None
-    if prob.psi and best is not None and power_rounds and constrained != "polish":
-        best, best_hist = _power_rounds(prob, best, best_hist, log, power_rounds, constrained_iter, tol, socp_tol)
-    if prob.psi and best is not None and beam_rounds:
-        st = prob.state(best)
-        if _sensing_side_tight(prob, st):
-            best, best_hist = _beam_rounds(prob, best, st, best_hist, log, beam_rounds, tol)
+
+    def finish(x, hist):
+        """Steps 5 and 6: the power rounds, then the beam rounds where (P1a) or the echo QoS is near binding."""
+        if prob.psi and power_rounds and constrained != "polish":
+            x, hist = _power_rounds(prob, x, hist, log, power_rounds, constrained_iter, tol, socp_tol)
+        if prob.psi and beam_rounds:
+            st = prob.state(x)
+            if _sensing_side_tight(prob, st):
+                x, hist = _beam_rounds(prob, x, st, hist, log, beam_rounds, tol)
+        return x, hist
+
+    if best is not None:
+        best, best_hist = finish(best, best_hist)
+    if runner_up is not None:
+        z, z_hist = finish(*runner_up)
+        better, _ = _better(prob, z, prob.state(best).objective_nats)
+        if better:
+            best, best_hist = z, z_hist
+            log.notes.append("the point without dark starts ended higher after the power and beam rounds")
     final_obj = None if best is None or not alternates else prob.state(best).objective_nats
     for z, z_hist in alternates:
         # after steps 5 and 6, so "both" never ends below "socp" (comparing right after step 3 lost

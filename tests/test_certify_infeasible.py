@@ -75,14 +75,23 @@ def test_a_feasible_point_meets_every_floor_and_cap_and_no_bound_exceeds_its_pow
         lam = rng.exponential(size=f.size) * rng.choice([1e-3, 1.0, 1e3])
         assert _verified_bound(A, Ag, Bn, f, lam) <= power * (1 + 1e-9)
     assert _verified_bound(A, Ag, Bn, f, np.zeros(f.size)) == 0.0
-    # the rows are those of the exact model at x: <F_m, X> >= f_m for the rank-one X of x's beams
+    # the rows are those of the exact model at x: <F_m, X> >= f_m for the rank-one X of x's beams, where
+    # a DL row is ((1 + s_k)(I_k + 1) - I_k) / ||hd_k||^2 >= 1 / ||hd_k||^2 at relative SINR slack s_k and
+    # interference-plus-noise I_k + 1: the model's tolerance on s_k (1e-7) is (I_k + 1) times that on the row
     X = [np.outer(basis.conj().T @ w, (basis.conj().T @ w).conj()) for w in x.w]
     X += [np.outer(basis.conj().T @ r, (basis.conj().T @ r).conj()) for r in x.r]
+    st = prob.state(x)
+    g = np.abs(prob.hd.conj() @ np.concatenate([x.w, x.r]).T) ** 2
+    noise_plus_interference = g.sum(axis=1) - np.diag(g[:, :prob.K]) + 1.0
     for m in range(f.size):
         unit = np.zeros(f.size)
         unit[m] = 1.0
         lhs = sum(np.real(np.trace(L @ Xb)) for L, Xb in zip(_least_power_lhs(A, Ag, Bn, unit), X))
-        assert lhs >= f[m] - 1e-9 * abs(f[m])
+        if m < prob.K:
+            assert st.slack_dl[m] >= -1e-7
+            assert np.isclose(lhs, f[m] * (1.0 + st.slack_dl[m] * noise_plus_interference[m]), rtol=1e-6)
+        else:
+            assert lhs >= f[m] - 1e-9 * abs(f[m])
 
 
 def test_the_slots_fast_left_not_found_are_certified_now():

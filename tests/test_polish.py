@@ -116,9 +116,10 @@ def test_psi_zero_is_refused():
     # SLSQP on all beams with finite differences (benchmarks/audit_fast.py) reached 52.653 here
     ("clean", 60.0, 6827, (4, 16), 49.35, 52.6),
     ("echo", 100.0, 8458, (1, 11), None, None),
-    # benchmarks/results/polish.md: 53.28 -> 78.9, +48 %; fast without the polish now stops at 59.39 (the
-    # echo covariances by matrix products move the last digits, and this slot's SOCP path with them): +33 %
-    ("echo", 350.0, 2172, (4, 6), 59.39, 78.9),
+    # benchmarks/results/polish.md: 53.28 -> 78.9, +48 %; fast without the polish now stops at 59.21 (59.39
+    # before Clarabel ran without its own equilibration: this slot's SOCP path moves with the steps' last
+    # digits): +33 %
+    ("echo", 350.0, 2172, (4, 6), 59.21, 78.9),
 ])
 def test_fast_turns_directions_where_sensing_and_dl_floors_bind(ul_qos, altitude_m, seed, cell, before, after):
     sc, q, prob = slot(ul_qos=ul_qos, altitude_m=altitude_m, seed=seed, cell=cell)

@@ -131,9 +131,12 @@ def test_slsqp_reaches_the_floors_where_no_explored_point_meets_them(quick_param
 
 
 def test_fast_starts_from_the_equal_power_beams_when_the_dl_optimum_under_senses(quick_params):
-    # radar sensing, psi = 1: no DL-optimal candidate meets (P1a) here, phase 1 restores it at
-    # the floor's boundary, and the constrained ascent from there stops 10 % below the equal split
-    # (the beam polish, beam_rounds, later climbs above it from either start: switched off here)
+    # radar sensing, psi = 1: no DL-optimal candidate meets (P1a) here, so phase 1 restores it at the
+    # floor's boundary, and the equal split is a second start that fast climbs from and keeps if higher.
+    # (Until the fourteenth session the ascent from phase 1 stopped 10 % below the equal split here;
+    # since Clarabel runs without its own equilibration it ends 0.2 % above it, so the start is checked
+    # by its note and by fast never ending below it. The beam polish is switched off, as it climbs
+    # above both starts.)
     p = dataclasses.replace(quick_params, sensing_model="radar")
     sc = at.Scenario.paper(seed=0, params=p)
     q = sc.position_of(6, 3)
@@ -141,7 +144,9 @@ def test_fast_starts_from_the_equal_power_beams_when_the_dl_optimum_under_senses
     assert eq.feasible
     res = at.optimize_beamforming(sc, q, 1, "fast", beam_rounds=0)
     without = at.optimize_beamforming(sc, q, 1, "fast", equal_start=False, beam_rounds=0)
-    assert res.throughput >= eq.throughput * (1 - 1e-9) > without.throughput
+    assert any("equal-power beams" in note for note in res.notes)
+    assert not any("equal-power beams" in note for note in without.notes)
+    assert res.throughput >= eq.throughput * (1 - 1e-9)
     assert at.optimize_beamforming(sc, q, 1, "fast").throughput >= res.throughput
     assert at.evaluate(sc, q, res.beams, 1).feasible
 

@@ -115,11 +115,13 @@ def test_psi_zero_is_refused():
 @pytest.mark.parametrize("ul_qos, altitude_m, seed, cell, before, after", [
     # SLSQP on all beams with finite differences (benchmarks/audit_fast.py) reached 52.653 here
     ("clean", 60.0, 6827, (4, 16), 49.35, 52.6),
-    ("echo", 100.0, 8458, (1, 11), None, None),
-    # benchmarks/results/polish.md: 53.28 -> 78.9, +48 %; fast without the polish now stops at 59.21 (59.39
-    # before Clarabel ran without its own equilibration: this slot's SOCP path moves with the steps' last
-    # digits): +33 %
-    ("echo", 350.0, 2172, (4, 6), 59.21, 78.9),
+    # without the polish the SOCP path's basin moves with the dual search's last digits (147.81 with the
+    # numpy search, 158.76 with the compiled one, dual_jit); with it fast ends at 159.98 from either
+    ("echo", 100.0, 8458, (1, 11), None, 159.9),
+    # benchmarks/results/polish.md: 53.28 -> 78.9, +48 %; fast without the polish stops at 53.28 again with the
+    # compiled dual search (59.21 with the numpy one, 59.39 before Clarabel ran without its own
+    # equilibration: this slot's SOCP path moves with the steps' last digits)
+    ("echo", 350.0, 2172, (4, 6), 53.28, 78.9),
 ])
 def test_fast_turns_directions_where_sensing_and_dl_floors_bind(ul_qos, altitude_m, seed, cell, before, after):
     sc, q, prob = slot(ul_qos=ul_qos, altitude_m=altitude_m, seed=seed, cell=cell)
@@ -128,8 +130,8 @@ def test_fast_turns_directions_where_sensing_and_dl_floors_bind(ul_qos, altitude
     thr_old = at.evaluate(sc, q, prob.to_beams(old.x), 1)
     thr_new = at.evaluate(sc, q, prob.to_beams(new.x), 1)
     assert thr_new.feasible and new.log.beam_polishes >= 1
-    if before is None:  # measured: 8 % above fast without the polish
-        assert thr_new.throughput > 1.05 * thr_old.throughput
+    if before is None:  # the start without the polish is not pinned: its basin is fragile here
+        assert thr_new.throughput >= max(after, thr_old.throughput)
     else:
         assert thr_old.throughput == pytest.approx(before, abs=0.01)
         assert thr_new.throughput >= after

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import dual_jit
 from .problem import SlotProblem
 
 __all__ = ["dual_ul_sinr", "dl_powers", "search_dual", "balanced_dual_powers"]
@@ -386,7 +387,9 @@ def search_dual(prob: SlotProblem, rng, n_explore: int = 512, n_local: int = 24,
             raise ValueError(f"warm_start must hold nonnegative dual powers of shape (K,) or (n, K) with K = {K}")
         n_warm = W.shape[0]
         parts.insert(0, np.log(np.maximum(W / W.sum(axis=-1, keepdims=True), 1e-300)))
-    T, f, c = _repair(G, np.concatenate(parts), gm, keep_best=4 * n_local if repair_keep is None else repair_keep)
+    log_gm = np.log(np.asarray(gm, float) * np.ones(K))  # (K,), contiguous: the compiled kernels' argument
+    T, f, c = dual_jit.repair(G, np.concatenate(parts), log_gm, 10, 0.05,
+                              4 * n_local if repair_keep is None else repair_keep)
     feas = np.all(c > 0, axis=-1)
     idx = np.flatnonzero(feas[n_warm:]) + n_warm
     idx = _diverse(idx[np.argsort(-f[idx])], c, n_local)
@@ -403,7 +406,7 @@ def search_dual(prob: SlotProblem, rng, n_explore: int = 512, n_local: int = 24,
         L = np.concatenate(mixes)
         _, _, _, _, cm = _sinr_terms(G, L, gm)
         starts = np.log(np.maximum(L[np.all(cm > 0, axis=-1)], 1e-300))
-    Tf, _ = _interior_point(G, starts, gm, max_iter=max_iter)
+    Tf, _ = dual_jit.interior_point(G, starts, log_gm, max_iter=max_iter)
     _, _, _, f, c = _sinr_terms(G, _softmax(Tf), gm)
     if flip_steps:
         # active-set exchange: release each UE at its floor in the best point by e^s in power and
@@ -413,10 +416,10 @@ def search_dual(prob: SlotProblem, rng, n_explore: int = 512, n_local: int = 24,
         if at_floor.size:
             S = np.repeat(Tf[best][None], at_floor.size * len(flip_steps), axis=0)
             S[np.arange(S.shape[0]), np.tile(at_floor, len(flip_steps))] += np.repeat(flip_steps, at_floor.size)
-            S, _, cs = _repair(G, S, gm)
+            S, _, cs = dual_jit.repair(G, S, log_gm)
             S = S[np.all(cs > 0, axis=-1)]
             if S.shape[0]:
-                Ts, _ = _interior_point(G, S, gm, max_iter=flip_iter, prune_at=5, n_polish=2)
+                Ts, _ = dual_jit.interior_point(G, S, log_gm, max_iter=flip_iter, prune_at=5, n_polish=2)
                 Tf = np.concatenate([Tf, Ts])
                 _, _, _, f, c = _sinr_terms(G, _softmax(Tf), gm)
     lam = _softmax(Tf)

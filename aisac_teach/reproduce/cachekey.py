@@ -7,7 +7,7 @@ module of each callable involved (a method you registered in
 :data:`aisac_teach.beamforming.METHODS`, a rate backend).  Docstrings and comments are
 left out (the hash is over the syntax tree), so editing an explanation keeps the caches;
 any change to code, defaults or constants misses them.  Library versions that shape the
-numbers (numpy, scipy, cvxpy, clarabel) are part of the key too.
+numbers (numpy, scipy, cvxpy, clarabel, numba) are part of the key too.
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ MODEL_MODULES = ("aisac_teach.errors", "aisac_teach.params", "aisac_teach.geomet
                  "aisac_teach.metrics", "aisac_teach.schedules")
 
 #: Libraries whose versions are part of every key (their numerics shape the results).
-LIBRARIES = ("numpy", "scipy", "cvxpy", "clarabel")
+LIBRARIES = ("numpy", "scipy", "cvxpy", "clarabel", "numba")
 
 
 def module_source(name: str) -> str:

@@ -105,7 +105,7 @@ def rate_map_key(scenario: Scenario, psi: int, method: str = "fast", backend=Non
     :func:`aisac_teach.reproduce.cachekey.code_key` of the computation: a hash of the
     code of the model modules, of the beamforming package, of the module of the
     method (``METHODS[method]``, also one you registered) and of the backend's module,
-    plus the versions of numpy, scipy, cvxpy and clarabel.  Any change to that code
+    plus the versions of numpy, scipy, cvxpy, clarabel and numba.  Any change to that code
     misses the old files; no revision needs bumping.
 
     Returns

@@ -28,17 +28,30 @@ from numba import njit
 
 __all__ = ["interior_point", "repair", "sinr_terms"]
 
+
+def _compiled(fn):
+    """``numba.njit`` with the machine code cached beside this file, or in memory where nothing is writable.
+
+    numba refuses ``cache=True`` when neither ``__pycache__`` here nor its user-wide folder can be
+    written (a read-only installation, the course grader's sandbox): there each process compiles
+    once, at its first slot.
+    """
+    try:
+        return njit(cache=True)(fn)
+    except RuntimeError:
+        return njit(fn)
+
 #: Trial step lengths of the line search (``dual._ALPHAS``).
 ALPHAS = 0.25 ** np.arange(4)
 
 
-@njit(cache=True)
+@_compiled
 def _softmax(t):
     e = np.exp(t - np.max(t))
     return e / np.sum(e)
 
 
-@njit(cache=True)
+@_compiled
 def _inverse_factor(G, lam):
     """``L^{-1}`` for the Cholesky factor ``L`` of ``A = I + diag(s) G diag(s)``, ``s = sqrt(lam)``.
 
@@ -71,7 +84,7 @@ def _inverse_factor(G, lam):
     return Li
 
 
-@njit(cache=True)
+@_compiled
 def _terms(Ni_diag, log_gm):
     """``(u, one_u, f, c)`` from the diagonal of ``(I + N)^{-1}``, as ``dual._sinr_terms`` forms them."""
     K = Ni_diag.size
@@ -88,7 +101,7 @@ def _terms(Ni_diag, log_gm):
     return u, one_u, f, c
 
 
-@njit(cache=True)
+@_compiled
 def _value(G, t, log_gm):
     """``(f, c)`` at log-powers ``t``: only the diagonal of ``(I + N)^{-1}``, the column norms of ``L^{-1}``."""
     Li = _inverse_factor(G, _softmax(t))
@@ -101,7 +114,7 @@ def _value(G, t, log_gm):
     return f, c
 
 
-@njit(cache=True)
+@_compiled
 def sinr_terms(G, lam, log_gm):
     """``dual._sinr_terms`` at one point ``lam`` (K,): ``(Ni, u, one_u, f, c)``; ``log_gm`` (K,) = log gamma_th."""
     K = lam.size
@@ -120,7 +133,7 @@ def sinr_terms(G, lam, log_gm):
     return Ni, u, one_u, f, c
 
 
-@njit(cache=True)
+@_compiled
 def derivatives(G, t, z, log_gm):
     """``dual._lagrangian_derivs`` at one point: ``(f, c, grad f, Jacobian of c, Hessian of f + z.c)`` in ``t``."""
     K = t.size
@@ -190,7 +203,7 @@ def derivatives(G, t, z, log_gm):
     return f, c, gf, Jc, Hs
 
 
-@njit(cache=True)
+@_compiled
 def _trial_ok(ft, ct, c, mu, merit0, slope, alpha):
     """``dual._trial_ok`` for one trial point: inside the fraction to the boundary and Armijo on the barrier merit."""
     tau = min(0.01, mu)
@@ -215,7 +228,7 @@ def interior_point(G, T0, log_gm, mu0=1.0, mu_min=1e-10, max_iter=60, tol=1e-9, 
                            float(tol), int(prune_at), int(n_polish))
 
 
-@njit(cache=True)
+@_compiled
 def _interior_point(G, T0, log_gm, mu0, mu_min, max_iter, tol, prune_at, n_polish):
     B, K = T0.shape
     T = T0.copy()
@@ -329,7 +342,7 @@ def repair(G, T, log_gm, rounds=10, margin=0.05, keep_best=None):
                    -1 if keep_best is None else int(keep_best))
 
 
-@njit(cache=True)
+@_compiled
 def _repair(G, T, log_gm, rounds, margin, keep_best):
     """The compiled :func:`repair` (``keep_best`` < 0: no limit)."""
     T = T.copy()

@@ -39,10 +39,9 @@ import aisac_teach as at  # noqa: E402
 STAGES = (
     ("solve_fast (all)", "beamforming/fast.py", "solve_fast"),
     ("dual search", "beamforming/dual.py", "search_dual"),
-    ("· interior point", "beamforming/dual.py", "_interior_point"),
-    ("· · derivatives", "beamforming/dual.py", "_lagrangian_derivs"),
-    ("· repair of explored points", "beamforming/dual.py", "_repair"),
-    ("· SINR terms (interior point and repair)", "beamforming/dual.py", "_sinr_terms"),
+    # compiled (dual_jit): cProfile sees each kernel as one call, not the derivatives inside it
+    ("· interior point (compiled)", "beamforming/dual_jit.py", "interior_point"),
+    ("· repair of explored points (compiled)", "beamforming/dual_jit.py", "repair"),
     ("receivers (V, U closed forms)", "beamforming/steps.py", "update_receivers"),
     ("QT ascent (closed-form and SOCP steps)", "beamforming/steps.py", "ascend"),
     ("· SOCP steps", "beamforming/steps.py", "socp_wstep"),

@@ -4,8 +4,8 @@
 K x K matrices (K <= 10): the batched interior-point ascent (``dual._interior_point``) and
 the repair of the explored points (``dual._repair``).  In numpy every step of them is a
 few dozen calls on arrays of a few hundred numbers, so the calls' overhead, not the
-arithmetic, sets the time (20 ms of a 21 ms psi = 0 slot on this project's 2-core
-machine).  Here the same steps run as compiled loops, one start after another inside each
+arithmetic, sets the time (the two were three quarters of a psi = 0 slot under cProfile,
+16 of 21 ms).  Here the same steps run as compiled loops, one start after another inside each
 iteration, so that the starts still advance in lockstep and the pruning compares them
 exactly as the batched version does.  The numpy functions stay in :mod:`.dual` as the
 readable statement of the method and the reference of ``tests/test_dual_jit.py``, which
@@ -15,10 +15,12 @@ Every formula is the one of :mod:`.dual` (see there, and the paper's (12b), (13)
 problem): :func:`sinr_terms` is ``dual._sinr_terms`` for one point, :func:`derivatives`
 is ``dual._lagrangian_derivs``, :func:`interior_point` is ``dual._interior_point`` and
 :func:`repair` is ``dual._repair``.  The matrix products are written as loops (K <= 10:
-no BLAS call, so no thread count can change a sum's order); the inverse and the
-eigendecomposition are LAPACK's, as in numpy.  ``cache=True`` compiles once per
-installation (a few seconds, the first time a slot is solved) and stores the machine code
-beside this file; ``NUMBA_DISABLE_JIT=1`` runs the same functions as plain Python.
+no BLAS call, so no thread count can change a sum's order); the inverse of ``I + N`` comes
+from a Cholesky factor written out (:func:`_inverse_factor`), the eigendecomposition of the
+Newton step is LAPACK's, as in numpy.  The machine code is cached beside this file: the
+first slot after an installation or a change here compiles (about 10 s), later processes
+load it (a few milliseconds).  ``NUMBA_DISABLE_JIT=1`` runs the same functions as plain
+Python.
 """
 
 from __future__ import annotations

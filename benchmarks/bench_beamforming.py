@@ -164,8 +164,12 @@ def main(argv=None) -> int:
                     help="commit checked out as the baseline when --main is not given (default: before the batched search)")
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "beamforming.md"))
     args = ap.parse_args(argv)
-    if args.main is None:
+    if args.main is None:  # the header names the commit, not the temporary folder it was checked out in
+        baseline = f"commit {args.baseline_rev} (a git worktree)"
+        flag = f" --baseline-rev {args.baseline_rev}"
         args.main = _checkout(args.baseline_rev)
+    else:
+        baseline, flag = f"`{args.main}`", f" --main {args.main}"
     sys.path.insert(0, str(ROOT))
     import aisac_teach as at
 
@@ -175,8 +179,8 @@ def main(argv=None) -> int:
         "# Beamforming benchmark",
         "",
         f"`python benchmarks/bench_beamforming.py --slots {args.slots} --seed {args.seed} --psi {args.psi} "
-        f"--paper-slots {args.paper_slots}` on {platform.machine()}, {os.cpu_count()} CPUs, Python "
-        f"{platform.python_version()}, aisac_teach {at.__version__}; baseline `{args.main}` in a subprocess "
+        f"--paper-slots {args.paper_slots}{flag}` on {platform.machine()}, {os.cpu_count()} CPUs, Python "
+        f"{platform.python_version()}, aisac_teach {at.__version__}; baseline {baseline} in a subprocess "
         f"during the same run. Slots: altitudes {', '.join(f'{a:.0f}' for a in ALTITUDES_M)} m, random UE drops "
         "and cells, both `ul_qos`, calibrated and printed (0.3 dB) thresholds.",
         "",

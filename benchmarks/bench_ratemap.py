@@ -112,15 +112,17 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "ratemap.md"))
     args = ap.parse_args(argv)
     from bench_beamforming import write_report  # one report writer for both benchmarks
+    baseline, flag = f"`{args.main}`", f" --main {args.main}"
     if args.main is None:
         from bench_beamforming import _checkout  # the same git-worktree baseline as the beamforming bench
 
+        baseline, flag = f"commit {args.baseline_rev} (a git worktree)", f" --baseline-rev {args.baseline_rev}"
         args.main = _checkout(args.baseline_rev)
     load0 = os.getloadavg()[0]
     lines = ["# Rate-map benchmark", "",
              f"`python benchmarks/bench_ratemap.py --jobs {args.jobs} --psi {args.psi} --warm-rows {args.warm_rows}"
-             f"{' --no-maps' if args.no_maps else ''}{' --no-warm' if args.no_warm else ''}` on {platform.machine()}, "
-             f"{os.cpu_count()} CPUs, Python {platform.python_version()}; baseline `{args.main}`; default scenario "
+             f"{' --no-maps' if args.no_maps else ''}{' --no-warm' if args.no_warm else ''}{flag}` on {platform.machine()}, "
+             f"{os.cpu_count()} CPUs, Python {platform.python_version()}; baseline {baseline}; default scenario "
              "(`Scenario.paper()`), method \"fast\", cold cache.", ""]
     record = {}
     if not args.no_maps:

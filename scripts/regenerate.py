@@ -21,7 +21,8 @@ move; the time of each step is printed, and a claims table that changed is shown
 
 How long it takes: on the 2-core machine of the ninth session, with ``--jobs 2``, the default
 rate maps 20 s, printed (20 drops) 489 s, echo01 (5) 117 s, radar (20) 2652 s, alg4 (1 drop,
-``method="paper"``) 1982 s, the chapters 77 s: about 90 minutes, so start it early.  Machines
+``method="paper"``) 1982 s, the chapters 77 s: about 90 minutes, so start it early (66 minutes in
+the eighteenth session, with the compiled dual search: CONTRIBUTING).  Machines
 differ by 4x and more (the tenth session's took 81 ms for a slot the ninth's did in 22.5 ms),
 so ``--estimate`` says what it would take *here*: it times a calibration (the median time of
 ``method="fast"`` on the 50 psi = 0 slots of ``benchmarks/bench_beamforming.py --seed 1``,

@@ -17,7 +17,10 @@ their QoS floors (:func:`_repair`), seed two dozen starts that one primal-dual
 interior-point method advances together (:func:`_interior_point`: analytic
 gradients and Hessians, one batched Newton step per iteration, the scheme of
 IPOPT, Waechter and Biegler 2006); when no explored point meets the floors, the
-balanced max-min point (:func:`balanced_dual_powers`) does.  The previous
+balanced max-min point (:func:`balanced_dual_powers`) does.  The repair and the interior
+point are written here in batched numpy, the statement of the method; :func:`search_dual`
+runs the same two loops compiled (:mod:`aisac_teach.beamforming.dual_jit`, 2.8x faster per
+psi = 0 slot), which the tests check against these.  The previous
 search (SLSQP from each start in turn, ~10x slower) is kept as
 :func:`aisac_teach.beamforming.dual_slsqp.search_dual_slsqp`, the reference of the tests and benchmarks.
 

@@ -153,6 +153,17 @@ def _checkout(rev: str) -> str:
     return str(path)
 
 
+def baseline_of(main_dir, rev):
+    """``(checkout, header label, command-line flag)`` of the baseline: ``main_dir``, or ``rev`` checked out.
+
+    The header names the commit, not the temporary folder it was checked out in (this and
+    ``bench_ratemap.py``).
+    """
+    if main_dir is None:
+        return _checkout(rev), f"commit {rev} (a git worktree)", f" --baseline-rev {rev}"
+    return main_dir, f"`{main_dir}`", f" --main {main_dir}"
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--slots", type=int, default=60)
@@ -164,12 +175,7 @@ def main(argv=None) -> int:
                     help="commit checked out as the baseline when --main is not given (default: before the batched search)")
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "beamforming.md"))
     args = ap.parse_args(argv)
-    if args.main is None:  # the header names the commit, not the temporary folder it was checked out in
-        baseline = f"commit {args.baseline_rev} (a git worktree)"
-        flag = f" --baseline-rev {args.baseline_rev}"
-        args.main = _checkout(args.baseline_rev)
-    else:
-        baseline, flag = f"`{args.main}`", f" --main {args.main}"
+    args.main, baseline, flag = baseline_of(args.main, args.baseline_rev)
     sys.path.insert(0, str(ROOT))
     import aisac_teach as at
 

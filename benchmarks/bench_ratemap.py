@@ -111,13 +111,9 @@ def main(argv=None) -> int:
     ap.add_argument("--warm-rows", type=int, default=20, help="grid rows of the warm-start sweep")
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "ratemap.md"))
     args = ap.parse_args(argv)
-    from bench_beamforming import write_report  # one report writer for both benchmarks
-    baseline, flag = f"`{args.main}`", f" --main {args.main}"
-    if args.main is None:
-        from bench_beamforming import _checkout  # the same git-worktree baseline as the beamforming bench
+    from bench_beamforming import baseline_of, write_report  # the beamforming bench's baseline and report writer
 
-        baseline, flag = f"commit {args.baseline_rev} (a git worktree)", f" --baseline-rev {args.baseline_rev}"
-        args.main = _checkout(args.baseline_rev)
+    args.main, baseline, flag = baseline_of(args.main, args.baseline_rev)
     load0 = os.getloadavg()[0]
     lines = ["# Rate-map benchmark", "",
              f"`python benchmarks/bench_ratemap.py --jobs {args.jobs} --psi {args.psi} --warm-rows {args.warm_rows}"

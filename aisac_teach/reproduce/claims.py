@@ -176,9 +176,9 @@ def claim_gap_grows_with_T(figs):
                 ok = _chain(gaps, True, False)
                 checks.append((f"optt1 - {other} {sc}", ok, {"x": xs, "gap": [_r(g) for g in gaps]}))
     return _result("C5", "fig6a", checks,
-                   "OptT1's rollout can be trapped on a local maximum with a long period while FixST, which flies "
-                   "straight to the best slot cell and hovers there, is not: then the gap to FixST is negative and "
-                   "widens the other way")
+                   "with a longer period every scheme spends more of it hovering at the best cells it reaches, so "
+                   "OptT1's lead can narrow; and its rollout can be trapped on a local maximum while FixST, which flies "
+                   "straight to the best slot cell and hovers there, is not (then the gap to FixST is negative)")
 
 
 def claim_policy_order(figs):
@@ -210,8 +210,8 @@ def claim_beamforming_order(figs):
             ok = None if a is None or b is None else (a and b)
             checks.append((f"Q={x} {s} {sc}", ok, {"optimised": _r(vo), "equal_power": _r(ve), "random": _r(vr)}))
     return _result("C7", "fig8", checks,
-                   "the trajectories come from heuristics: a greedy walk (OptT2) on the equal-power map can end on a "
-                   "better path than on the optimised map (the trap of C1); the beams come from a local method (fast); "
+                   "the trajectories of OptT1 and OptT2 come from heuristics: on the equal-power map one can end on a "
+                   "better path than on the optimised map (the trap of C1); the beams come from a local method; "
                    "random beams are scored without QoS (qos_miss)")
 
 

@@ -45,3 +45,39 @@ def test_method_choices_come_from_the_registry(monkeypatch):
         build_parser().parse_args(["reproduce", "fig7", "--method", "toy"])
     monkeypatch.setitem(bf.METHODS, "toy", bf.METHODS["fast"])
     assert build_parser().parse_args(["reproduce", "fig7", "--method", "toy"]).method == "toy"
+
+
+def test_two_presets_are_a_usage_error(tmp_path, capsys):
+    rc = main(["reproduce", "fig7", "--quick", "--preset", "tiny", "--out", str(tmp_path / "o"),
+               "--cache", str(tmp_path / "c"), "--no-progress"])
+    assert rc == 2
+    assert "--quick and --preset tiny name two presets" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_psi0_only_method_is_refused_before_any_cell(tmp_path, capsys):
+    rc = main(["reproduce", "fig5", "fig4", "--preset", "tiny", "--method", "global", "--out", str(tmp_path / "o"),
+               "--cache", str(tmp_path / "c"), "--no-progress"])
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert "--method global solves psi = 0 slots only, and fig5 need psi = 1" in err
+    assert not (tmp_path / "c").exists()  # refused before the cache was made
+
+
+def test_the_psi0_only_list_matches_the_methods():
+    """Every registered method either solves a psi = 1 slot or refuses it with a ValueError naming psi."""
+    import numpy as np
+
+    import aisac_teach as at
+    from aisac_teach.beamforming import METHODS
+    from aisac_teach.reproduce.cli import PSI0_ONLY_METHODS
+
+    sc = at.Scenario(at.SystemParams(K=1, Q=2, sensing_locations=((500.0, 500.0),)), np.array([[300.0, 400.0]]))
+    refused = []
+    for name in METHODS:
+        try:
+            at.optimize_beamforming(sc, (500.0, 520.0), 1, method=name, allow_infeasible=True)
+        except ValueError as exc:
+            assert "psi" in str(exc), (name, exc)
+            refused.append(name)
+    assert tuple(refused) == PSI0_ONLY_METHODS

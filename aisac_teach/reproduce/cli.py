@@ -103,6 +103,11 @@ def check_scheduler(address: str, timeout_s: float = SCHEDULER_CONNECT_TIMEOUT_S
     return text
 
 
+#: Methods that solve psi = 0 slots only (``global_opt.solve_certified`` raises for psi = 1): every
+#: figure but Fig. 4 (always Alg. 4) needs psi = 1 maps, so they are refused before any cell runs.
+PSI0_ONLY_METHODS = ("global",)
+
+
 def build_parser() -> argparse.ArgumentParser:
     from ..beamforming import METHODS
     from .experiments import FIGURES
@@ -171,6 +176,8 @@ def reproduce(args) -> int:
     from .ratemap import default_cache_dir
     from .settings import load_model_toml, parse_set, scenario_for
 
+    if args.quick and args.preset not in (None, "quick"):
+        raise UsageError(f"--quick and --preset {args.preset} name two presets: give one")
     preset = args.preset or ("quick" if args.quick else "full")
     if args.drops < 1:
         raise UsageError(f"--drops {args.drops}: must be >= 1 (the number of UE drops)")
@@ -188,6 +195,10 @@ def reproduce(args) -> int:
     except ValueError as err:
         raise UsageError(f"{err} (--set / --config)" if (args.set_ or args.config) else str(err)) from None
     names = list(E.FIGURES) if "all" in args.figures else list(dict.fromkeys(args.figures))
+    need_psi1 = [n for n in names if n != "fig4"]
+    if settings.method in PSI0_ONLY_METHODS and need_psi1:
+        raise UsageError(f"--method {settings.method} solves psi = 0 slots only, and {', '.join(need_psi1)} "
+                         "need psi = 1 rate maps: use --method fast or paper")
     cache = check_folder("--cache", args.cache if args.cache else default_cache_dir())
     out = check_folder("--out", args.out if args.out else Path("reproduce-results") / preset)
     progress = not args.no_progress

@@ -1,6 +1,6 @@
 """Known defects, each as the behaviour the design asks for, marked ``xfail(strict=True)`` until mended.
 
-A hostile-input pass over the public API (seventeenth December session) found these. Each fix
+A pass of hostile inputs over the public API (session of 2026-12-17) found these. Each fix
 belongs in a module that the cache keys cover (the model, ``trajectory/``, ``reproduce/settings``),
 so it lands with a regeneration of the stored results (CONTRIBUTING, "Refreshing stored outputs"),
 which that session could not afford. ``strict=True``: once the behaviour is right the test
@@ -94,3 +94,31 @@ def test_evaluate_never_returns_a_nan_sinr():
 def test_alg1_doubles_the_interval_at_f_equal_to_the_threshold():
     trace = at.aisac_trace([1.0, 1.1, 1.0, 1.0, 1.0], 0.1, 1, 8)
     assert trace[1]["decision"] == "increase"
+
+
+@_known("reproduce --set grid_n=0 ends in a ZeroDivisionError traceback from settings.grid_params, before "
+        "SystemParams checks the field")
+def test_a_grid_of_zero_cells_on_the_command_line_is_a_usage_error(tmp_path, capsys):
+    from aisac_teach.reproduce.cli import main
+
+    rc = main(["reproduce", "fig7", "--preset", "tiny", "--set", "grid_n=0", "--out", str(tmp_path / "o"),
+               "--cache", str(tmp_path / "c"), "--no-progress"])
+    assert rc == 2 and "grid_n" in capsys.readouterr().err
+
+
+@_known("reproduce --set 'q_start={[1]:2}' ends in a TypeError traceback: settings.parse_set catches only "
+        "ValueError and SyntaxError from ast.literal_eval")
+def test_an_unhashable_literal_on_the_command_line_is_a_usage_error(tmp_path, capsys):
+    from aisac_teach.reproduce.cli import main
+
+    rc = main(["reproduce", "fig7", "--preset", "tiny", "--set", "q_start={[1]:2}", "--out", str(tmp_path / "o"),
+               "--cache", str(tmp_path / "c"), "--no-progress"])
+    assert rc == 2 and "q_start" in capsys.readouterr().err
+
+
+@_known("solve_fast's options are not checked: n_explore=-1 fails in numpy ('negative dimensions are not "
+        "allowed'), tol=nan is accepted (fix at the top of solve_fast and solve_paper)")
+def test_a_bad_option_of_a_method_is_a_value_error_naming_it():
+    sc = at.Scenario.paper()
+    with pytest.raises(ValueError, match="n_explore"):
+        at.optimize_beamforming(sc, sc.position_of(10, 10), 0, method="fast", n_explore=-1)

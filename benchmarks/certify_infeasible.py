@@ -14,8 +14,10 @@ relaxation on every slot of those audits (by default both committed JSON files):
 before it says "not found" (sensing floors with the clutter of the other locations, echo caps,
 and the least-power SDP of the DL QoS and those floors, its dual verified by eigenvalues; see its
 docstring).  Its bound above 1 (P_max) proves that no beams meet (12b), (P1a) and (P1d) (and the
-echo QoS) together: **certified infeasible**.  The audits' fast verdicts were recorded before the
-certificate was in fast.
+echo QoS) together: **certified infeasible**.  The fast verdicts are those each audit recorded:
+``benchmarks/results/certify_infeasible.md`` read audits run before the certificate was in fast
+(10 and 1 "not found"); the audits rerun since (2026-12-17) carry fast's own certificates already
+(1 and 1 "not found", the same two echo slots this report leaves open).
 
 Controls: on every slot fast solved the bound must be <= 1 (a point meeting every constraint
 exists); a bound above 1 there would be a bug in this script (the report counts them), and on

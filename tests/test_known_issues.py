@@ -96,24 +96,27 @@ def test_alg1_doubles_the_interval_at_f_equal_to_the_threshold():
     assert trace[1]["decision"] == "increase"
 
 
+def _reproduce_with(setting, tmp_path, capsys):
+    """``reproduce fig7 --preset tiny --set SETTING``: its exit status and standard error."""
+    from aisac_teach.reproduce.cli import main
+
+    rc = main(["reproduce", "fig7", "--preset", "tiny", "--set", setting, "--out", str(tmp_path / "o"),
+               "--cache", str(tmp_path / "c"), "--no-progress"])
+    return rc, capsys.readouterr().err
+
+
 @_known("reproduce --set grid_n=0 ends in a ZeroDivisionError traceback from settings.grid_params, before "
         "SystemParams checks the field")
 def test_a_grid_of_zero_cells_on_the_command_line_is_a_usage_error(tmp_path, capsys):
-    from aisac_teach.reproduce.cli import main
-
-    rc = main(["reproduce", "fig7", "--preset", "tiny", "--set", "grid_n=0", "--out", str(tmp_path / "o"),
-               "--cache", str(tmp_path / "c"), "--no-progress"])
-    assert rc == 2 and "grid_n" in capsys.readouterr().err
+    rc, err = _reproduce_with("grid_n=0", tmp_path, capsys)
+    assert rc == 2 and "grid_n" in err
 
 
 @_known("reproduce --set 'q_start={[1]:2}' ends in a TypeError traceback: settings.parse_set catches only "
         "ValueError and SyntaxError from ast.literal_eval")
 def test_an_unhashable_literal_on_the_command_line_is_a_usage_error(tmp_path, capsys):
-    from aisac_teach.reproduce.cli import main
-
-    rc = main(["reproduce", "fig7", "--preset", "tiny", "--set", "q_start={[1]:2}", "--out", str(tmp_path / "o"),
-               "--cache", str(tmp_path / "c"), "--no-progress"])
-    assert rc == 2 and "q_start" in capsys.readouterr().err
+    rc, err = _reproduce_with("q_start={[1]:2}", tmp_path, capsys)
+    assert rc == 2 and "q_start" in err
 
 
 @_known("solve_fast's options are not checked: n_explore=-1 fails in numpy ('negative dimensions are not "

@@ -97,6 +97,26 @@ def style(name: str, table: dict | None = None) -> Style:
     return Style(str(name), colour, "d", "-")
 
 
+def _points(name: str, value) -> np.ndarray:
+    """``value`` as an (n, 2) array of points in metres (one point may come as a pair), else a ValueError naming it."""
+    a = np.asarray(value, float)
+    if a.size == 0:
+        return a.reshape(0, 2)
+    if a.shape == (2,):
+        return a.reshape(1, 2)
+    if a.ndim != 2 or a.shape[1] != 2:
+        raise ValueError(f"{name} must hold (x, y) points in metres, shape (n, 2), got shape {a.shape}")
+    return a
+
+
+def _point(name: str, value) -> np.ndarray:
+    """``value`` as one (x, y) point in metres, else a ValueError naming it."""
+    a = np.asarray(value, float)
+    if a.shape != (2,):
+        raise ValueError(f"{name} must be one (x, y) point in metres, got shape {a.shape}")
+    return a
+
+
 def draw_area(ax, *, area_m, grid_n, ue_positions, sensing_positions, q_start, q_end, q=None,
               show_grid=True, annotate=True, legend=True) -> dict:
     """Draw the service area: grid, UEs, sensing locations, start, end (and optionally the UAV at ``q``).
@@ -128,13 +148,13 @@ def draw_area(ax, *, area_m, grid_n, ue_positions, sensing_positions, q_start, q
         edges = np.arange(int(grid_n) + 1) * a / int(grid_n)
         ax.vlines(edges, 0, a, colors="0.88", linewidths=0.6, zorder=0)
         ax.hlines(edges, 0, a, colors="0.88", linewidths=0.6, zorder=0)
-    ue = np.asarray(ue_positions, float).reshape(-1, 2)
-    sens = np.asarray(sensing_positions, float).reshape(-1, 2)
+    ue = _points("ue_positions", ue_positions)
+    sens = _points("sensing_positions", sensing_positions)
     out = {
         "ue": ax.plot(ue[:, 0], ue[:, 1], zorder=3, **SCENARIO_STYLE["ue"])[0],
         "sensing": ax.plot(sens[:, 0], sens[:, 1], zorder=3, **SCENARIO_STYLE["sensing"])[0],
-        "start": ax.plot(*np.asarray(q_start, float), zorder=3, **SCENARIO_STYLE["start"])[0],
-        "end": ax.plot(*np.asarray(q_end, float), zorder=3, **SCENARIO_STYLE["end"])[0],
+        "start": ax.plot(*_point("q_start", q_start), zorder=3, **SCENARIO_STYLE["start"])[0],
+        "end": ax.plot(*_point("q_end", q_end), zorder=3, **SCENARIO_STYLE["end"])[0],
     }
     if annotate:
         for name, pts in (("ue", ue), ("sensing", sens)):
@@ -142,7 +162,7 @@ def draw_area(ax, *, area_m, grid_n, ue_positions, sensing_positions, q_start, q
                 ax.annotate(str(k + 1), (x, y), textcoords="offset points", xytext=(5, 4), fontsize=8,
                             color=SCENARIO_STYLE[name]["color"])
     if q is not None:
-        out["uav"] = ax.plot(*np.asarray(q, float), zorder=4, **SCENARIO_STYLE["uav"])[0]
+        out["uav"] = ax.plot(*_point("q", q), zorder=4, **SCENARIO_STYLE["uav"])[0]
     ax.set_xlim(0, a)
     ax.set_ylim(0, a)
     ax.set_aspect("equal")
@@ -180,7 +200,7 @@ def draw_trajectory(ax, positions, scheme: str, *, label=None, offset_m=(0.0, 0.
         ``"path"`` (the line) and ``"hover"`` (the circles, or None).
     """
     st = style(scheme, table)
-    xy = np.asarray(positions, float).reshape(-1, 2) + np.asarray(offset_m, float)
+    xy = _points("positions", positions) + _point("offset_m", offset_m)
     kw = st.line_kwargs(label=st.label if label is None else label, lw=lw)
     if not markers:
         kw["marker"] = None

@@ -142,9 +142,13 @@ def plot_beampattern(ax, covariances, labels=None, theta=None, db=True, marks=No
         The curves, in the order of ``covariances``.
     """
     th, power = beampattern(covariances, theta=theta)
+    if labels is not None and len(labels) != len(power):
+        raise ValueError(f"labels: {len(labels)} given for {len(power)} covariances; give one per covariance")
     if db:
-        ref = max(float(power.max()), 1e-300)
-        y = np.maximum(10 * np.log10(np.maximum(power, 1e-300) / ref), floor_db)
+        ref = float(power.max())
+        # all-zero covariances (R = 0, the usual optimum) radiate nothing: the floor, not 0 dB
+        y = (np.maximum(10 * np.log10(np.maximum(power, 1e-300) / ref), floor_db) if ref > 0
+             else np.full_like(power, floor_db))
         ax.set_ylabel("normalised power (dB)")
         ax.set_ylim(floor_db, 3)
     else:
@@ -266,8 +270,17 @@ def plot_schedules(ax, schedules, labels=None):
     """
     if isinstance(schedules, dict):
         labels, schedules = list(schedules.keys()), list(schedules.values())
+    if len(schedules) == 0:
+        raise ValueError("schedules: give at least one schedule")
+    for i, s in enumerate(schedules):
+        a = np.asarray(s)
+        if a.ndim != 1 or a.size == 0 or not np.all((a == 0) | (a == 1)):
+            raise ValueError(f"schedules[{i}] must be a nonempty 1-D sequence of 0 (no sensing) and 1 (sensing), "
+                             f"got {a!r}")
     schedules = [np.asarray(s, dtype=int) for s in schedules]
     labels = [f"schedule {i + 1}" for i in range(len(schedules))] if labels is None else list(labels)
+    if len(labels) != len(schedules):
+        raise ValueError(f"labels: {len(labels)} given for {len(schedules)} schedules; give one per schedule")
     n_max = max(s.size for s in schedules)
     artists = []
     for row, psi in enumerate(schedules):

@@ -90,3 +90,11 @@ def test_report_formats():
     back = json.loads(cl.claims_json(claims))
     assert [c["id"] for c in back] == [f"C{i}" for i in range(1, 12)]
     assert all(c["verdict"] in ("PASS", "FAIL", "N/A") for c in back)
+
+
+def test_a_sweep_of_one_value_judges_no_trend():
+    """C3 and C5 compare consecutive periods: with one period there is nothing to compare, so N/A, not PASS."""
+    one = curve_fig("fig6a", (20,), lambda x, s, p: x + BONUS[s] - 5 * p)
+    c = by_id(cl.evaluate_claims({"fig6a": one}))
+    assert c["C3"]["verdict"] == c["C5"]["verdict"] == "N/A"
+    assert c["C1"]["verdict"] == c["C2"]["verdict"] == "PASS"  # orderings at a point are still judged

@@ -66,6 +66,17 @@ def test_the_chapters_and_the_reproduced_fig5_draw_the_ues_alike(ax):
     plt.close(fig)
 
 
+def test_fig5_panels_share_the_colour_scale_of_their_one_colour_bar():
+    """psi = 0 maps are usually higher: each panel scaled to its own range, the one bar misread one of them."""
+    fig = F.draw("fig5", {
+        "T": 3, "grid_n": 2, "area_m": 100.0, "ue_positions": [[10.0, 10.0]], "sensing_positions": [[60.0, 60.0]],
+        "q_start_m": [25.0, 25.0], "q_end_m": [75.0, 25.0], "trajectories": [],
+        "maps": {"0": [[10.0, 20.0], [15.0, None]], "1": [[1.0, 2.0], [1.5, float("-inf")]]}})
+    norms = [(ax.images[0].norm.vmin, ax.images[0].norm.vmax) for ax in fig.axes[:2]]
+    assert norms[0] == norms[1] == (1.0, 20.0)
+    plt.close(fig)
+
+
 def test_draw_trajectory_circles_hovering_cells_by_the_slots_spent(ax):
     pos = [[25, 25], [75, 25], [75, 25], [75, 25], [125, 25]]
     out = D.draw_trajectory(ax, pos, "optt2", offset_m=(1.0, -1.0))
@@ -133,3 +144,32 @@ def test_is_valid_path_with_rates_refuses_infeasible_cells():
     holes = lambda ix, iy, psi: -np.inf if (ix, iy, psi) == (2, 1, 1) else 1.0  # noqa: E731
     assert at.is_valid_path(sc, cells, 0, holes)
     assert not at.is_valid_path(sc, cells, 1, holes)
+
+
+def test_points_of_the_wrong_shape_are_refused_by_name(ax):
+    kw = dict(area_m=100.0, grid_n=2, ue_positions=[[10.0, 10.0]], sensing_positions=[[50.0, 50.0]],
+              q_start=[25.0, 25.0], q_end=[75.0, 25.0])
+    D.draw_area(ax, **kw)  # the good call draws
+    with pytest.raises(ValueError, match="ue_positions"):
+        D.draw_area(ax, **{**kw, "ue_positions": [[25.0, 75.0, 125.0], [525.0, 525.0, 525.0]]})  # transposed
+    with pytest.raises(ValueError, match="q_end"):
+        D.draw_area(ax, **{**kw, "q_end": [75.0, 25.0, 100.0]})
+    with pytest.raises(ValueError, match="positions"):
+        D.draw_trajectory(ax, np.zeros((4, 3)), "dp")
+    assert len(D.draw_trajectory(ax, [25.0, 25.0], "dp")["path"].get_xdata()) == 1  # one waypoint as a pair
+
+
+def test_plot_helpers_refuse_what_they_would_draw_wrong(ax):
+    from aisac_teach import steering_vector
+
+    a = steering_vector(0.5, 4)
+    S = np.outer(a, a.conj())
+    with pytest.raises(ValueError, match="labels"):
+        atp.plot_beampattern(ax, np.stack([S, S, S]), labels=["only one"])
+    (zero,) = atp.plot_beampattern(ax, np.zeros((4, 4)), db=True, floor_db=-40.0)
+    assert np.all(zero.get_ydata() == -40.0)  # R = 0 radiates nothing: the floor, not 0 dB
+    for bad in ([0, 0.5, 1], [0, 2, 1], [[0, 1], [1, 0]], []):
+        with pytest.raises(ValueError, match="schedules"):
+            atp.plot_schedules(ax, [bad])
+    with pytest.raises(ValueError, match="labels"):
+        atp.plot_schedules(ax, [[0, 1], [1, 1]], labels=["one"])

@@ -88,9 +88,9 @@ def _cmp(a, b, strict):
 
 
 def _chain(vals, increasing, strict):
-    """Whether consecutive values rise (or fall) throughout; None if any value is missing."""
+    """Whether consecutive values rise (or fall) throughout; None if any value is missing or there is no pair."""
     oks = [_cmp(b, a, strict) if increasing else _cmp(a, b, strict) for a, b in zip(vals, vals[1:])]
-    return None if any(o is None for o in oks) else all(oks)
+    return None if not oks or any(o is None for o in oks) else all(oks)
 
 
 def _r(x):

@@ -103,9 +103,13 @@ def _fig5(data):
     fig, axes = plt.subplots(1, 2, figsize=(10, 4.6), sharey=True)
     a = data["area_m"]
     n = data["grid_n"]
+    maps = {psi: np.array([[_f(v) for v in row] for row in data["maps"][str(psi)]]) for psi in (0, 1)}
+    # one colour scale for both panels: the colour bar below is drawn from one image and must read for both
+    finite = np.concatenate([m[np.isfinite(m)] for m in maps.values()])
+    vmin, vmax = (float(finite.min()), float(finite.max())) if finite.size else (None, None)
     for ax, psi in zip(axes, (0, 1)):
-        m = np.array([[_f(v) for v in row] for row in data["maps"][str(psi)]])
-        im = ax.imshow(m.T, origin="lower", extent=(0, a, 0, a), cmap="Greys", alpha=0.45, interpolation="nearest")
+        im = ax.imshow(maps[psi].T, origin="lower", extent=(0, a, 0, a), cmap="Greys", alpha=0.45,
+                       interpolation="nearest", vmin=vmin, vmax=vmax)
         draw_area(ax, area_m=a, grid_n=n, ue_positions=data["ue_positions"],
                   sensing_positions=data["sensing_positions"], q_start=data["q_start_m"], q_end=data["q_end_m"],
                   show_grid=False, annotate=False, legend=False)

@@ -97,8 +97,9 @@ def test_a_feasible_point_meets_every_floor_and_cap_and_no_bound_exceeds_its_pow
 def test_the_slots_fast_left_not_found_are_certified_now():
     rows = {r["index"]: r for r in json.loads((BENCH / "results" / "audit_infeasible_radar.json").read_text())}
     # slot 28: 1.3 % short by SLSQP from seven starts; slot 23 (echo): certified by the SDP, not the floors;
-    # slot 2: fast solved it
-    assert all(rows[i]["fast"] is None and not rows[i]["certified"] for i in (23, 28)) and rows[2]["fast"] is not None
+    # slot 2: fast solved it. Both were "not found" before the certificate was in phase 1; the audit rerun
+    # with it (2026-12-17) records fast's own certificate at both
+    assert all(rows[i]["fast"] is None and rows[i]["certified"] for i in (23, 28)) and rows[2]["fast"] is not None
     bound, how = least_power_bound(SlotProblem.at(*scenario(rows[28]), 1))
     assert how == "floors" and 1.0 < bound < 1.2
     prob = SlotProblem.at(*scenario(rows[23]), 1)

@@ -118,10 +118,11 @@ def test_psi_zero_is_refused():
     # without the polish the SOCP path's basin moves with the dual search's last digits (147.81 with the
     # numpy search, 158.76 with the compiled one, dual_jit); with it fast ends at 159.98 from either
     ("echo", 100.0, 8458, (1, 11), None, 159.9),
-    # benchmarks/results/polish.md: 53.28 -> 78.9, +48 %; fast without the polish stops at 53.28 again with the
-    # compiled dual search (59.21 with the numpy one, 59.39 before Clarabel ran without its own
-    # equilibration: this slot's SOCP path moves with the steps' last digits)
-    ("echo", 350.0, 2172, (4, 6), 53.28, 78.9),
+    # benchmarks/results/polish.md: 53.28 -> 78.9, +48 %; fast without the polish stops at 53.28 with the
+    # compiled dual search on an Intel Xeon, at 59.41 on an AMD EPYC (59.21 with the numpy search, 59.39
+    # before Clarabel ran without its own equilibration): this slot's SOCP path moves with the machine's
+    # last digits, so the start is not pinned
+    ("echo", 350.0, 2172, (4, 6), None, 78.9),
 ])
 def test_fast_turns_directions_where_sensing_and_dl_floors_bind(ul_qos, altitude_m, seed, cell, before, after):
     sc, q, prob = slot(ul_qos=ul_qos, altitude_m=altitude_m, seed=seed, cell=cell)

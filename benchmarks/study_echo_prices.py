@@ -54,22 +54,13 @@ from bench_beamforming import cpu_model, write_report  # noqa: E402
 from study_echo import echo_slots, scenario  # noqa: E402
 
 import aisac_teach as at  # noqa: E402
-from aisac_teach.beamforming.dark import _light_dark, dark_starts  # noqa: E402
+from aisac_teach.beamforming.dark import _light_dark, _Projected, dark_starts  # noqa: E402
 from aisac_teach.beamforming.dual import search_dual  # noqa: E402
 from aisac_teach.beamforming.fast import solve_fast  # noqa: E402
 from aisac_teach.beamforming.problem import SlotProblem, VectorBeams  # noqa: E402
 from aisac_teach.beamforming.steps import Log, ascend, initial_beams, update_receivers  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
-
-
-class _Whitened:
-    """What :func:`search_dual` reads of a problem, with the channels ``hd`` replaced (rows ``g_k^T``)."""
-
-    def __init__(self, prob: SlotProblem, hd: np.ndarray, floor_margin: float = 1e-5):
-        self.hd = hd
-        # floors a little above (12b): the sensing beams of step 2 take power and add interference
-        self.K, self.Q, self.gamma_dl = prob.K, prob.Q, prob.gamma_dl * (1.0 + floor_margin)
 
 
 def echo_scale(prob: SlotProblem, x: VectorBeams) -> np.ndarray:
@@ -85,8 +76,9 @@ def priced_beams(prob: SlotProblem, mu: np.ndarray, rng, n_explore: int, n_local
     N_mhalf = (U / np.sqrt(ev)[None, :]) @ U.conj().T
     P, w = 1.0, None
     for _ in range(rounds):
-        # hd_k^H w_k = (sqrt(P) N^{-1/2} hd_k)^H u_k: rows (N^{-1/2} hd_k)^T = hd_k^T N^{-1/2 T}
-        found = search_dual(_Whitened(prob, np.sqrt(P) * prob.hd @ N_mhalf.T), rng, n_explore, n_local, n_keep=1)
+        # hd_k^H w_k = (sqrt(P) N^{-1/2} hd_k)^H u_k: dark's projected channels with the Hermitian
+        # sqrt(P) N^{-1/2} for the projector (and its floors a little above (12b) for the sensing beams)
+        found = search_dual(_Projected(prob, np.sqrt(P) * N_mhalf), rng, n_explore, n_local, n_keep=1)
         if not found:
             return None
         w = np.sqrt(P) * found[0][1] @ N_mhalf.T

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import aisac_teach as at
+from aisac_teach.beamforming.dark import _Projected
 from aisac_teach.beamforming.dual import search_dual
 from aisac_teach.beamforming.problem import SlotProblem
 
@@ -28,7 +29,7 @@ def _echo_sources(prob, x):
 def test_zero_prices_give_the_dual_search_beams_at_full_power(echo_slot):
     _, _, prob = echo_slot
     x = sep.priced_beams(prob, np.zeros(prob.J), np.random.default_rng(0), 64, 8)
-    plain = search_dual(sep._Whitened(prob, prob.hd), np.random.default_rng(0), 64, 8, n_keep=1)[0][1]
+    plain = search_dual(_Projected(prob, np.eye(prob.Q)), np.random.default_rng(0), 64, 8, n_keep=1)[0][1]
     assert np.sum(np.abs(x.w) ** 2) == pytest.approx(1.0)
     if np.all(prob.state(x).slack_sens >= 0):  # no sensing beam was added: the beams are the search's
         assert np.allclose(np.abs(x.w), np.abs(plain / np.linalg.norm(plain)), atol=1e-9)

@@ -272,12 +272,12 @@ def plot_schedules(ax, schedules, labels=None):
         labels, schedules = list(schedules.keys()), list(schedules.values())
     if len(schedules) == 0:
         raise ValueError("schedules: give at least one schedule")
-    for i, s in enumerate(schedules):
-        a = np.asarray(s)
+    schedules = [np.asarray(s) for s in schedules]
+    for i, a in enumerate(schedules):
         if a.ndim != 1 or a.size == 0 or not np.all((a == 0) | (a == 1)):
             raise ValueError(f"schedules[{i}] must be a nonempty 1-D sequence of 0 (no sensing) and 1 (sensing), "
                              f"got {a!r}")
-    schedules = [np.asarray(s, dtype=int) for s in schedules]
+    schedules = [a.astype(int) for a in schedules]
     labels = [f"schedule {i + 1}" for i in range(len(schedules))] if labels is None else list(labels)
     if len(labels) != len(schedules):
         raise ValueError(f"labels: {len(labels)} given for {len(schedules)} schedules; give one per schedule")

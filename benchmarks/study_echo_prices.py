@@ -97,8 +97,8 @@ def solve_priced(prob: SlotProblem, rng, scales, n_explore: int = 64, n_local: i
     g = echo_scale(prob, update_receivers(prob, initial_beams(prob, "rzf")))
     cands = [x for x in (priced_beams(prob, s * g, rng, n_explore, n_local) for s in scales) if x is not None]
     cands += dark_starts(prob, rng, n_explore=n_explore, n_local=n_local)
-    feasible = sorted(((prob.state(x).objective_nats, i) for i, x in enumerate(cands) if prob.state(x).feasible),
-                      reverse=True)
+    states = [prob.state(x) for x in cands]
+    feasible = sorted(((st.objective_nats, i) for i, st in enumerate(states) if st.feasible), reverse=True)
     best, best_obj = None, -np.inf
     for _, i in feasible[:n_ascend]:
         y, _ = ascend(prob, cands[i], Log(), 40, 1e-7, allow_socp=False)

@@ -5,6 +5,7 @@ Usage::
     python scripts/make_claims_data.py --name printed --drops 20 --jobs 2
     python scripts/make_claims_data.py --name radar --drops 20 --jobs 2 --set sensing_model=radar
     python scripts/make_claims_data.py --name echo01 --drops 20 --jobs 2 --set echo_fraction=0.1
+    python scripts/make_claims_data.py --rejudge book/data/claims_*.json   # after a change to claims.py
 
 It runs the figures of :mod:`aisac_teach.reproduce.experiments` (``--preset``, default
 ``quick``) through the usual rate-map cache (``--cache-dir``; the cache of
@@ -67,7 +68,53 @@ def settings_for(preset: str, drops: int, method: str, model: dict):
     return getattr(E.Settings, preset)(drops=drops, method=method).with_model(model)
 
 
+def _write(doc: dict, out: Path) -> None:
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=out.parent, suffix=".tmp")
+    with os.fdopen(fd, "w") as f:
+        json.dump(doc, f, separators=(",", ":"), allow_nan=False)
+    os.replace(tmp, out)
+
+
+def rejudge(path: Path) -> list[str]:
+    """Judge the claims of a stored file again from its own figure data, with today's ``claims.py``.
+
+    The figure data (and so the keys) stay as they are: ``claims.py`` is not in the keys, since
+    the verdicts are computed from the stored figures, not by the code that made them.  So a
+    change to how a claim is judged needs no recomputation of the maps, only this.  The file
+    gains ``claims_commit``, the commit whose ``claims.py`` judged it.  Returns one line per
+    claim whose verdict, verdict on the means, held or drops changed.
+    """
+    from aisac_teach.reproduce import claims as cl
+
+    doc = json.loads(path.read_text())
+    run = {k: doc[k] for k in ("preset", "method", "drops", "seeds", "model", "settings")}
+    new = cl.claims_over_drops(doc["figures"], run)
+    old = {c["id"]: c for c in doc["claims"]}
+    changed = []
+    for c in new:
+        o = old.get(c["id"], {})
+        was = tuple(o.get(k) for k in ("verdict", "verdict_mean", "held", "drops"))
+        now = tuple(c[k] for k in ("verdict", "verdict_mean", "held", "drops"))
+        if was != now:
+            changed.append(f"{path.name} {c['id']}: drop 0 / means / held / drops {was} -> {now}")
+    doc["claims"] = json.loads(json.dumps(new, allow_nan=False, default=str))
+    doc["claims_commit"] = git_commit()
+    _write(doc, path)
+    return changed
+
+
 def main(argv=None) -> int:
+    if argv is None:
+        argv = sys.argv[1:]
+    if argv and argv[0] == "--rejudge":
+        if len(argv) < 2:
+            print("usage: make_claims_data.py --rejudge FILE [FILE ...]", file=sys.stderr)
+            return 2
+        for name in argv[1:]:
+            for line in rejudge(Path(name)) or [f"{name}: no verdict changed"]:
+                print(line)
+        return 0
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--name", required=True, help="model label: printed, radar, ... (file claims_<preset>_<name>.json)")
     ap.add_argument("--preset", default="quick", choices=("full", "quick", "tiny"))
@@ -101,11 +148,7 @@ def main(argv=None) -> int:
            "claims": cl.claims_over_drops(figs, run), "figures": E._jsonable(figs), "keys": stale_keys(settings),
            "git_commit": git_commit()}
     out = Path(args.out) if args.out else ROOT / "book" / "data" / f"claims_{args.preset}_{args.name}.json"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=out.parent, suffix=".tmp")
-    with os.fdopen(fd, "w") as f:
-        json.dump(doc, f, separators=(",", ":"), allow_nan=False)
-    os.replace(tmp, out)
+    _write(doc, out)
     print(f"wrote {out} ({out.stat().st_size} bytes)")
     print(cl.claims_over_drops_markdown(doc["claims"], f"{args.name}: claims over {settings.drops} drops"))
     return 0

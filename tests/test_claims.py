@@ -98,3 +98,88 @@ def test_a_sweep_of_one_value_judges_no_trend():
     c = by_id(cl.evaluate_claims({"fig6a": one}))
     assert c["C3"]["verdict"] == c["C5"]["verdict"] == "N/A"
     assert c["C1"]["verdict"] == c["C2"]["verdict"] == "PASS"  # orderings at a point are still judged
+
+
+# ----------------------------------------------------------------------------
+# Means over the same drops, and C9 only where a history can show convergence
+# ----------------------------------------------------------------------------
+def _fig6a(points):
+    from aisac_teach.reproduce.experiments import _curve_rows
+
+    return {"fig6a": {"figure": "fig6a", "x_name": "T_s", "x": sorted({p["x"] for p in points}),
+                      "rows": _curve_rows(points)}}
+
+
+def test_a_verdict_on_means_compares_the_same_drops():
+    # psi = 1 has no trajectory on drop 0: its mean (8.5) is over drop 1 only, psi = 0's plain mean (7.0) over
+    # both, so the unpaired means say psi = 1 wins; on the one drop both have, psi = 0 does (9.0 > 8.5)
+    pts = [{"x": T, "scheme": "optt1", "kind": "optimised", "schedule": f"psi={psi}", "values": v}
+           for T in (10, 20) for psi, v in ((0, [5.0, 9.0]), (1, [None, 8.5]))]
+    c2 = {c["id"]: c for c in cl.claims_over_drops(_fig6a(pts))}["C2"]
+    assert c2["held"] == 1 and c2["drops"] == 1
+    assert c2["verdict_mean"] == "PASS"
+    ex = c2["numbers_mean"]["examples"][0]
+    assert ex["psi0"] == 9.0 and ex["psi1"] == 8.5 and ex["drops"] == 1
+
+
+def test_paired_means_fail_where_the_common_drops_say_so():
+    # the same figure with psi = 1 ahead on the common drop: FAIL, although psi = 0's plain mean (7.5) is higher
+    pts = [{"x": 10, "scheme": "optt1", "kind": "optimised", "schedule": f"psi={psi}", "values": v}
+           for psi, v in ((0, [10.0, 5.0]), (1, [None, 6.0]))]
+    c2 = {c["id"]: c for c in cl.claims_over_drops(_fig6a(pts))}["C2"]
+    assert c2["verdict_mean"] == "FAIL"
+    assert c2["numbers_mean"]["failures"][0]["psi0"] == 5.0
+
+
+def test_a_chain_uses_the_drops_common_to_every_point():
+    # throughput rises with T on each drop, but the drop missing at T = 20 is the one with the high values:
+    # unpaired means (55 -> 11) fall, paired ones (10 -> 11) rise
+    pts = [{"x": T, "scheme": "optt1", "kind": "optimised", "schedule": "psi=0", "values": v}
+           for T, v in ((10, [10.0, 100.0]), (20, [11.0, None]))]
+    c3 = {c["id"]: c for c in cl.claims_over_drops(_fig6a(pts))}["C3"]
+    assert c3["verdict_mean"] == "PASS"
+    assert c3["numbers_mean"]["examples"][0]["mean"] == [10.0, 11.0]
+
+
+def test_no_common_drop_is_not_a_check():
+    pts = [{"x": 10, "scheme": "optt1", "kind": "optimised", "schedule": f"psi={psi}", "values": v}
+           for psi, v in ((0, [10.0, None]), (1, [None, 6.0]))]
+    c2 = {c["id"]: c for c in cl.evaluate_claims(_fig6a(pts))}["C2"]
+    assert c2["verdict"] == "N/A" and c2["numbers"]["infeasible"] == 1
+
+
+def test_means_of_complete_drops_are_the_plain_means():
+    pts = [{"x": 10, "scheme": "optt1", "kind": "optimised", "schedule": f"psi={psi}", "values": v}
+           for psi, v in ((0, [10.0, 6.0]), (1, [7.0, 5.0]))]
+    ex = {c["id"]: c for c in cl.evaluate_claims(_fig6a(pts))}["C2"]["numbers"]["examples"][0]
+    assert ex == {"where": "fig6a x=10 optt1 optimised", "psi0": 8.0, "psi1": 6.0}  # no "drops": all were used
+
+
+@pytest.mark.parametrize("history", [[1.0], [1.0, 2.0], [1.0, 2.0, None, 2.5], [], [None, None, None]])
+def test_convergence_is_not_judged_on_a_history_too_short_to_show_it(history):
+    fig4 = {"figure": "fig4", "slots": [{"cell": [0, 0], "history": history, "feasible": True}]}
+    c9 = {c["id"]: c for c in cl.evaluate_claims({"fig4": fig4})}["C9"]
+    assert c9["verdict"] == "N/A"
+
+
+@pytest.mark.parametrize("history, verdict", [([0.0, 1.0, 1.5, 1.6], "PASS"), ([0.0, 0.0, 0.0], "FAIL"),
+                                              ([1.0, 1.1, 1.5], "FAIL"), ([2.0, 1.0, 1.5], "FAIL"),
+                                              ([1.0, 2.0, 2.1], "PASS")])
+def test_convergence_from_zero_and_the_usual_cases(history, verdict):
+    fig4 = {"figure": "fig4", "slots": [{"cell": [0, 0], "history": history, "feasible": True}]}
+    c9 = {c["id"]: c for c in cl.evaluate_claims({"fig4": fig4})}["C9"]
+    assert c9["verdict"] == verdict
+
+
+def test_a_short_history_beside_a_long_one_leaves_the_long_one_judged():
+    slots = [{"cell": [0, 0], "history": [9.85], "feasible": True},
+             {"cell": [1, 1], "history": [29.6, 36.5, 41.3, 41.9], "feasible": True}]
+    c9 = {c["id"]: c for c in cl.evaluate_claims({"fig4": {"figure": "fig4", "slots": slots}})}["C9"]
+    assert c9["verdict"] == "PASS" and c9["numbers"]["checked"] == 1 and c9["numbers"]["infeasible"] == 1
+
+
+def test_an_infeasible_slot_is_not_judged_for_convergence():
+    slots = [{"cell": [0, 5], "history": [9.85, 9.0, 8.0], "feasible": False},
+             {"cell": [5, 5], "history": [29.6, 36.5, 41.3, 41.9], "feasible": True}]
+    c9 = {c["id"]: c for c in cl.evaluate_claims({"fig4": {"figure": "fig4", "slots": slots}})}["C9"]
+    assert c9["verdict"] == "PASS" and c9["numbers"]["infeasible"] == 1

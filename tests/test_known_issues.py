@@ -125,29 +125,3 @@ def test_a_bad_option_of_a_method_is_a_value_error_naming_it():
     sc = at.Scenario.paper()
     with pytest.raises(ValueError, match="n_explore"):
         at.optimize_beamforming(sc, sc.position_of(10, 10), 0, method="fast", n_explore=-1)
-
-
-@_known("claims' verdicts on the means compare means over different sets of drops: psi = 1 infeasible on "
-        "drop 0 leaves its mean over drop 1 only (claims._means), and C2 fails on the means while the only "
-        "judged drop holds it (fix in claims.py with the next regeneration of the claims files)")
-def test_a_verdict_on_means_compares_the_same_drops():
-    from aisac_teach.reproduce import claims as cl
-    from aisac_teach.reproduce.experiments import _curve_rows
-
-    pts = [{"x": T, "scheme": "optt1", "kind": "optimised", "schedule": f"psi={psi}", "values": v}
-           for T in (10, 20) for psi, v in ((0, [5.0, 9.0]), (1, [None, 8.5]))]
-    c2 = {c["id"]: c for c in cl.claims_over_drops({"fig6a": {"figure": "fig6a", "x_name": "T_s", "x": [10, 20],
-                                                               "rows": _curve_rows(pts)}})}["C2"]
-    assert c2["held"] == 1 and c2["drops"] == 1  # drop 1 holds it: 9.0 > 8.5
-    assert c2["verdict_mean"] in ("PASS", "N/A")
-
-
-@_known("C9 (Alg. 4 converges) says FAIL where it cannot judge: a history of fewer than 3 values (the tiny "
-        "preset, an infeasible slot) or with a missing value; a history starting at 0 raises ZeroDivisionError")
-def test_convergence_is_not_judged_on_a_history_too_short_to_show_it():
-    from aisac_teach.reproduce import claims as cl
-
-    for history in ([1.0], [1.0, 2.0], [1.0, 2.0, None, 2.5], [0.0, 1.0, 1.5, 1.6]):
-        fig4 = {"figure": "fig4", "slots": [{"cell": [0, 0], "history": history, "feasible": True}]}
-        c9 = {c["id"]: c for c in cl.evaluate_claims({"fig4": fig4})}["C9"]
-        assert c9["verdict"] == "N/A" or (history[0] == 0.0 and c9["verdict"] in ("PASS", "FAIL")), history

@@ -148,3 +148,21 @@ def test_estimate_prints_the_time_here_of_every_step(regen, monkeypatch, capsys)
 
 def test_the_calibration_times_fast_on_the_benchmark_slots(regen):
     assert 0 < regen.calibrate_ms(slots=3) < 60_000
+
+
+def test_rejudge_restores_the_verdicts_of_the_stored_figures_and_keeps_the_data(regen, tmp_path):
+    from make_claims_data import rejudge
+
+    src = ROOT / "book" / "data" / "claims_quick_printed.json"
+    doc = json.loads(src.read_text())
+    c2 = next(c for c in doc["claims"] if c["id"] == "C2")
+    held = c2["held"]
+    c2["verdict_mean"], c2["held"] = "FAIL", held - 1  # a verdict the figures do not give
+    path = tmp_path / src.name
+    path.write_text(json.dumps(doc))
+    changed = rejudge(path)
+    assert len(changed) == 1 and "C2" in changed[0]
+    again = json.loads(path.read_text())
+    assert again["figures"] == doc["figures"] and again["keys"] == doc["keys"]
+    assert next(c for c in again["claims"] if c["id"] == "C2")["held"] == held
+    assert rejudge(path) == []  # a second judgement changes nothing

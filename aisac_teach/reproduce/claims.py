@@ -5,8 +5,12 @@ with ``verdict`` in ``PASS`` / ``FAIL`` / ``N/A`` (no data, e.g. every drop
 infeasible).  A claim that fails in this model is reported as failing, with
 the points where it fails; nothing is tuned to make it pass.
 
-Comparisons use the means over drops; "a >= b" allows a relative slack of
-1e-9 (ties of exact optima), "a > b" is strict.
+Comparisons use the means over drops, each check over the drops where every value
+it compares is finite (a drop where one scheme has no feasible trajectory leaves
+both sides; the check's numbers then carry ``drops``, the drops it used), so two
+means are never over different UE placements; "a >= b" allows a relative slack of
+1e-9 (ties of exact optima), "a > b" is strict.  Fig. 4's convergence (C9) is
+judged only at a feasible slot with a history of three or more values, all present.
 
 Over UE drops (:func:`claims_over_drops`): every claim is also evaluated on each
 drop alone (the figure data's per-drop ``values``) and reported with ``drops``
@@ -49,12 +53,34 @@ def _num(x) -> float:
 
 
 def _means(data, **match):
-    """{(x, scheme, kind, schedule): mean} of the rows that match."""
+    """{(x, scheme, kind, schedule): per-drop values} of the rows that match (``[mean]`` for a row without them)."""
     out = {}
     for r in data.get("rows", []):
         if all(r.get(k) == v for k, v in match.items()):
-            out[(r["x"], r["scheme"], r["kind"], r["schedule"])] = _num(r["mean"])
+            vals = r.get("values")
+            out[(r["x"], r["scheme"], r["kind"], r["schedule"])] = [_num(v) for v in (vals if vals else [r["mean"]])]
     return out
+
+
+def _paired(*series):
+    """The mean of each series over the drops where every series is finite, and how many drops that is.
+
+    A comparison of means is only a comparison of the schemes if both means are over the same
+    UE drops: a drop where one side has no feasible trajectory is left out of *both* sides.
+    A series that is missing (``None``) gives no common drop.
+    """
+    if any(s is None for s in series):
+        return [math.nan] * len(series), 0
+    n = min(len(s) for s in series)
+    common = [d for d in range(n) if all(math.isfinite(s[d]) for s in series)]
+    if not common:
+        return [math.nan] * len(series), 0
+    return [sum(s[d] for d in common) / len(common) for s in series], len(common)
+
+
+def _over(n_common: int, means: dict) -> dict:
+    """``{"drops": n}`` when a check's means are over fewer drops than the figure has, else nothing (the usual case)."""
+    return {"drops": n_common} if n_common < max(len(v) for v in means.values()) else {}
 
 
 def _result(cid, figure, checks, reason_fail="", extra=None):
@@ -104,14 +130,14 @@ def claim_scheme_order(figs):
         if not d:
             continue
         m = _means(d)
-        for (x, scheme, kind, sched), v1 in m.items():
+        for (x, scheme, kind, sched), s1 in m.items():
             if scheme != "optt1":
                 continue
-            v2 = m.get((x, "optt2", kind, sched), math.nan)
-            v3 = m.get((x, "fixst", kind, sched), math.nan)
+            (v1, v2, v3), n = _paired(s1, m.get((x, "optt2", kind, sched)), m.get((x, "fixst", kind, sched)))
             a, b = _cmp(v1, v2, False), _cmp(v2, v3, False)
             ok = None if a is None or b is None else (a and b)
-            checks.append((f"{name} x={x} {kind} {sched}", ok, {"optt1": _r(v1), "optt2": _r(v2), "fixst": _r(v3)}))
+            checks.append((f"{name} x={x} {kind} {sched}", ok,
+                           {"optt1": _r(v1), "optt2": _r(v2), "fixst": _r(v3), **_over(n, m)}))
     return _result("C1", "fig6a, fig6b, fig7, fig8", checks,
                    "OptT1 >= OptT2 holds by construction (rollout of the greedy); OptT2 is a greedy walk and "
                    "can be trapped on a local maximum of the rate map below FixST's hovering cell")
@@ -124,11 +150,12 @@ def claim_psi_order(figs):
         if not d:
             continue
         m = _means(d)
-        for (x, scheme, kind, sched), v0 in m.items():
+        for (x, scheme, kind, sched), s0 in m.items():
             if sched != "psi=0":
                 continue
-            v1 = m.get((x, scheme, kind, "psi=1"), math.nan)
-            checks.append((f"{name} x={x} {scheme} {kind}", _cmp(v0, v1, True), {"psi0": _r(v0), "psi1": _r(v1)}))
+            (v0, v1), n = _paired(s0, m.get((x, scheme, kind, "psi=1")))
+            checks.append((f"{name} x={x} {scheme} {kind}", _cmp(v0, v1, True),
+                           {"psi0": _r(v0), "psi1": _r(v1), **_over(n, m)}))
     return _result("C2", "fig6a, fig6b, fig8", checks,
                    "where a heuristic fails, it is trapped on a local maximum of the psi = 0 map (Alg. 5/6 commit "
                    "greedily) while on the psi = 1 map it is not: the dp series, which compares the best paths, is "
@@ -143,9 +170,9 @@ def _monotone(figname, figs, cid, increasing, reason):
         m = _means(d)
         series = sorted({(s, k, sc) for (_, s, k, sc) in m})
         for s, k, sc in series:
-            vals = [m.get((x, s, k, sc), math.nan) for x in xs]
+            vals, n = _paired(*(m.get((x, s, k, sc)) for x in xs))
             ok = _chain(vals, increasing, True)
-            checks.append((f"{s} {sc}", ok, {"x": xs, "mean": [_r(v) for v in vals]}))
+            checks.append((f"{s} {sc}", ok, {"x": xs, "mean": [_r(v) for v in vals], **_over(n, m)}))
     return _result(cid, figname, checks, reason)
 
 
@@ -171,10 +198,11 @@ def claim_gap_grows_with_T(figs):
         m = _means(d)
         for sc in ("psi=0", "psi=1"):
             for other in ("optt2", "fixst"):
-                gaps = [m.get((x, "optt1", "optimised", sc), math.nan) - m.get((x, other, "optimised", sc), math.nan)
-                        for x in xs]
+                vals, n = _paired(*(m.get((x, scheme, "optimised", sc)) for scheme in ("optt1", other) for x in xs))
+                gaps = [a - b for a, b in zip(vals[:len(xs)], vals[len(xs):])]
                 ok = _chain(gaps, True, False)
-                checks.append((f"optt1 - {other} {sc}", ok, {"x": xs, "gap": [_r(g) for g in gaps]}))
+                checks.append((f"optt1 - {other} {sc}", ok,
+                               {"x": xs, "gap": [_r(g) for g in gaps], **_over(n, m)}))
     return _result("C5", "fig6a", checks,
                    "with a longer period every scheme spends more of it hovering at the best cells it reaches, so "
                    "OptT1's lead can narrow; and its rollout can be trapped on a local maximum while FixST, which flies "
@@ -187,9 +215,9 @@ def claim_policy_order(figs):
     if d:
         m = _means(d)
         for s in sorted({k[1] for k in m}):
-            vals = [m.get((p, s, "optimised", f"policy {p}"), math.nan) for p in (1, 2, 3, 4)]
+            vals, n = _paired(*(m.get((p, s, "optimised", f"policy {p}")) for p in (1, 2, 3, 4)))
             ok = _chain(vals, False, True)
-            checks.append((s, ok, {"policy 1..4": [_r(v) for v in vals]}))
+            checks.append((s, ok, {"policy 1..4": [_r(v) for v in vals], **_over(n, m)}))
     return _result("C6", "fig7", checks,
                    "a greedy walk (OptT2) changes path with the schedule and may score higher with sensing (dp: the "
                    "model's order); policy 2 senses fewer slots than policy 3 for N = 7, N >= 9 (N = 20: 5 vs 10), "
@@ -201,14 +229,14 @@ def claim_beamforming_order(figs):
     checks = []
     if d:
         m = _means(d)
-        for (x, s, k, sc), vo in m.items():
+        for (x, s, k, sc), so in m.items():
             if k != "optimised":
                 continue
-            ve = m.get((x, s, "equal_power", sc), math.nan)
-            vr = m.get((x, s, "random", sc), math.nan)
+            (vo, ve, vr), n = _paired(so, m.get((x, s, "equal_power", sc)), m.get((x, s, "random", sc)))
             a, b = _cmp(vo, ve, True), _cmp(ve, vr, True)
             ok = None if a is None or b is None else (a and b)
-            checks.append((f"Q={x} {s} {sc}", ok, {"optimised": _r(vo), "equal_power": _r(ve), "random": _r(vr)}))
+            checks.append((f"Q={x} {s} {sc}", ok,
+                           {"optimised": _r(vo), "equal_power": _r(ve), "random": _r(vr), **_over(n, m)}))
     return _result("C7", "fig8", checks,
                    "the trajectories of OptT1 and OptT2 come from heuristics: on the equal-power map one can end on a "
                    "better path than on the optimised map (the trap of C1); the beams come from a local method; "
@@ -223,11 +251,18 @@ def claim_gap_grows_with_Q(figs):
         m = _means(d)
         for s in sorted({k[1] for k in m}):
             for sc in ("psi=0", "psi=1"):
-                gaps = [m.get((x, s, "equal_power", sc), math.nan) - m.get((x, s, "random", sc), math.nan)
-                        for x in xs]
+                vals, n = _paired(*(m.get((x, s, k, sc)) for k in ("equal_power", "random") for x in xs))
+                gaps = [a - b for a, b in zip(vals[:len(xs)], vals[len(xs):])]
                 ok = _chain(gaps, True, True)
-                checks.append((f"{s} {sc}", ok, {"Q": xs, "gap": [_r(g) for g in gaps]}))
+                checks.append((f"{s} {sc}", ok, {"Q": xs, "gap": [_r(g) for g in gaps], **_over(n, m)}))
     return _result("C8", "fig8", checks, "")
+
+
+def _gain(a: float, b: float) -> float:
+    """The relative gain from ``a`` to ``b``; from 0 a rise is an infinite gain, no change none."""
+    if a != 0:
+        return (b - a) / abs(a)
+    return math.inf if b > a else (0.0 if b == a else -math.inf)
 
 
 def claim_convergence(figs):
@@ -236,16 +271,20 @@ def claim_convergence(figs):
     if d:
         for slot in d["slots"]:
             h = [_num(v) for v in slot["history"]]
+            if slot.get("feasible") is False or len(h) < 3 or not all(math.isfinite(v) for v in h):
+                # an infeasible slot has no throughput to converge; rising, then settling, needs two gains
+                checks.append((f"cell {slot['cell']}", None, {"history": [_r(v) for v in h]}))
+                continue
             mono = all(b >= a - 1e-6 * max(1.0, abs(a)) for a, b in zip(h, h[1:]))
-            rises = len(h) >= 2 and h[-1] > h[0]
-            last = (h[-1] - h[-2]) / abs(h[-2]) if len(h) >= 2 else math.nan
-            first = (h[1] - h[0]) / abs(h[0]) if len(h) >= 2 else math.nan
-            settles = len(h) >= 3 and last <= first
+            rises = h[-1] > h[0]
+            last, first = _gain(h[-2], h[-1]), _gain(h[0], h[1])
+            settles = last <= first
             checks.append((f"cell {slot['cell']}", mono and rises and settles,
                            {"history": [_r(v) for v in h], "first_gain": _r(first), "last_gain": _r(last)}))
     return _result("C9", "fig4", checks,
-                   "with few outer iterations the history cannot show settling (needs >= 3 iterations), or the "
-                   "quadratic-transform W step is still climbing (it converges slowly: book, fractional programming)")
+                   "the quadratic-transform W step is still climbing (it converges slowly: book, fractional "
+                   "programming); an infeasible slot, or a history of fewer than 3 values or with a missing one, is not "
+                   "judged (N/A)")
 
 
 def claim_region(figs):
@@ -276,11 +315,11 @@ def claim_dp_bound(figs):
         if not d:
             continue
         m = _means(d)
-        for (x, s, k, sc), v in m.items():
+        for (x, s, k, sc), sv in m.items():
             if s == "dp":
                 continue
-            vd = m.get((x, "dp", k, sc), math.nan)
-            checks.append((f"{name} x={x} {s} {k} {sc}", _cmp(vd, v, False), {"dp": _r(vd), s: _r(v)}))
+            (vd, v), n = _paired(m.get((x, "dp", k, sc)), sv)
+            checks.append((f"{name} x={x} {s} {k} {sc}", _cmp(vd, v, False), {"dp": _r(vd), s: _r(v), **_over(n, m)}))
     return _result("C11", "fig6a, fig6b, fig7, fig8", checks, "a bug: DP is exact over all grid paths")
 
 
@@ -394,7 +433,8 @@ def drop_view(figs: dict, d: int) -> dict:
         for r in data.get("rows", []):
             vals = r.get("values", [])
             v = vals[d] if d < len(vals) else None
-            rows.append({**r, "mean": None if v is None or not math.isfinite(_num(v)) else float(v)})
+            v = None if v is None or not math.isfinite(_num(v)) else float(v)
+            rows.append({**r, "mean": v, "values": [v]})
         out[name] = {**data, "rows": rows}
     return out
 

@@ -3,6 +3,7 @@
 Usage::
 
     python scripts/make_book_data.py [--jobs 2] [--cache-dir DIR] [--out book/data/rate_maps_default.npz]
+    python scripts/make_book_data.py --rekey [--out ...]   # new keys for the stored maps, no recomputation
 
 ``book/data/rate_maps_default.npz`` holds the slot-throughput maps of the
 default scenario (``at.Scenario.paper()``: 20 x 20 grid, calibrated defaults)
@@ -88,12 +89,38 @@ def save(path: Path, arrays: dict) -> None:
         raise
 
 
+def rekey(path: Path) -> dict:
+    """Store today's :func:`aisac_teach.rate_map_key` in ``path`` beside its maps, which are kept: ``{psi: (old, new)}``.
+
+    Only for a change to *how* keys are computed (``reproduce/cachekey.py``, the modules a key
+    names) that changes no number, with the maps fresh under the old keys just before it: then the
+    maps are today's results and only their labels are out of date.  A change to the code that
+    computes the maps needs the recomputation (no ``--rekey``).  CONTRIBUTING, "Refreshing stored
+    outputs".
+    """
+    with np.load(path) as stored:
+        arrays = {k: stored[k] for k in stored.files}
+    sc = at.Scenario.paper()
+    out = {}
+    for psi in (0, 1):
+        new = at.rate_map_key(sc, psi, str(arrays["method"]))
+        out[psi] = (str(arrays[f"key_psi{psi}"]), new)
+        arrays[f"key_psi{psi}"] = np.array(new)
+    save(path, arrays)
+    return out
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--rekey", action="store_true", help="store today's keys beside the stored maps (see rekey())")
     ap.add_argument("--jobs", type=int, default=None, help="worker processes (default: all cores)")
     ap.add_argument("--cache-dir", default=None, help="rate-map cache folder (default: the package's)")
     ap.add_argument("--out", type=Path, default=ROOT / "book" / "data" / "rate_maps_default.npz")
     args = ap.parse_args(argv)
+    if args.rekey:
+        for psi, (old, new) in rekey(args.out).items():
+            print(f"psi = {psi}: key {old[:12]}... -> {new[:12]}...")
+        return
     arrays = build(args.jobs, args.cache_dir)
     save(args.out, arrays)
     for psi in (0, 1):

@@ -6,6 +6,7 @@ Usage::
     python scripts/make_claims_data.py --name radar --drops 20 --jobs 2 --set sensing_model=radar
     python scripts/make_claims_data.py --name echo01 --drops 20 --jobs 2 --set echo_fraction=0.1
     python scripts/make_claims_data.py --rejudge book/data/claims_*.json   # after a change to claims.py
+    python scripts/make_claims_data.py --rekey book/data/claims_*.json     # after a change to how keys are computed
 
 It runs the figures of :mod:`aisac_teach.reproduce.experiments` (``--preset``, default
 ``quick``) through the usual rate-map cache (``--cache-dir``; the cache of
@@ -104,9 +105,27 @@ def rejudge(path: Path) -> list[str]:
     return changed
 
 
+def rekey(path: Path) -> bool:
+    """Store today's :func:`stale_keys` in ``path``, its data kept; whether they changed.
+
+    Only for a change to *how* keys are computed that changes no number, with the file fresh
+    under the old keys just before it (as ``make_book_data.py --rekey``; CONTRIBUTING).
+    """
+    doc = json.loads(path.read_text())
+    new = stale_keys(settings_for(doc["preset"], doc["drops"], doc["method"], doc["model"]))
+    changed = new != doc["keys"]
+    doc["keys"] = new
+    _write(doc, path)
+    return changed
+
+
 def main(argv=None) -> int:
     if argv is None:
         argv = sys.argv[1:]
+    if argv and argv[0] == "--rekey":
+        for name in argv[1:]:
+            print(f"{name}: {'new keys' if rekey(Path(name)) else 'keys unchanged'}")
+        return 0 if len(argv) > 1 else 2
     if argv and argv[0] == "--rejudge":
         if len(argv) < 2:
             print("usage: make_claims_data.py --rejudge FILE [FILE ...]", file=sys.stderr)

@@ -15,7 +15,10 @@ changes it was stored with, so a new stored file needs no change here.  Stalenes
 chapters' own test: :func:`aisac_teach.rate_map_key` of the default maps, and
 ``make_claims_data.stale_keys`` of each claims file's settings.  Any change to the model,
 ``beamforming/``, ``trajectory/`` or the figure code of ``reproduce/`` makes them all stale
-(docstrings and comments do not: the keys hash the syntax tree).  After a recomputation every
+(docstrings and comments do not: the keys hash the syntax tree), except that a module only one
+beamforming method runs (``fast.py``, ``dark.py``, ``polish.py``, ``powers.py`` for ``"fast"``;
+``paper.py`` for Alg. 4) keys only the files computed with that method
+(:mod:`aisac_teach.reproduce.cachekey`), and ``--estimate`` prints that case too.  After a recomputation every
 chapter is re-executed (``scripts/run_notebooks.py --jobs N``), since its printed outputs may
 move; the time of each step is printed, and a claims table that changed is shown old beside new.
 
@@ -166,12 +169,31 @@ def _hours(seconds: float) -> str:
     return f"{seconds / 60:.0f} min" if seconds < 5400 else f"{seconds / 3600:.1f} h"
 
 
+def stored_methods() -> dict:
+    """``{stored file: the beamforming method its maps were computed with}`` (a key covers that method's modules)."""
+    import numpy as np
+
+    out = {}
+    if BOOK_MAPS.exists():
+        with np.load(BOOK_MAPS) as stored:
+            out[BOOK_MAPS.name] = str(stored["method"])
+    for path in claims_files():
+        out[path.name] = json.loads(path.read_text())["method"]
+    return out
+
+
 def print_estimate(stale_labels: list[str], jobs: int, calibration_ms: float, record: dict) -> None:
     """What :func:`estimate` gives for the stale steps and for every step, as ``--estimate`` prints it."""
     every = [BOOK_MAPS.name] + [p.name for p in claims_files()] + [CHAPTERS]
+    by_method = {}
+    for label, method in stored_methods().items():
+        by_method.setdefault(method, []).append(label)
     print(f"\nthis machine: {calibration_ms:.1f} ms by the calibration ({CALIBRATION})")
-    for title, labels in (("the stale files now, then the chapters", stale_labels + [CHAPTERS] if stale_labels else []),
-                          ("a change to keyed code (every file, then the chapters)", every)):
+    cases = [("the stale files now, then the chapters", stale_labels + [CHAPTERS] if stale_labels else []),
+             ("a change to keyed code that every method runs (every file, then the chapters)", every)]
+    cases += [(f"a change to a module only method {m!r} runs (its files, then the chapters)", labels + [CHAPTERS])
+              for m, labels in sorted(by_method.items()) if len(by_method) > 1]
+    for title, labels in cases:
         if not labels:
             print(f"{title}: nothing to recompute")
             continue

@@ -166,3 +166,14 @@ def test_rejudge_restores_the_verdicts_of_the_stored_figures_and_keeps_the_data(
     assert again["figures"] == doc["figures"] and again["keys"] == doc["keys"]
     assert next(c for c in again["claims"] if c["id"] == "C2")["held"] == held
     assert rejudge(path) == []  # a second judgement changes nothing
+
+
+def test_a_change_to_a_module_only_fast_runs_leaves_the_alg4_file_fresh(regen, monkeypatch):
+    # dark.py is imported by fast.py alone: the Alg. 4 run (method "paper") cannot run it
+    real = cachekey.module_source
+    monkeypatch.setattr(cachekey, "module_source", lambda mod: real(mod) + (
+        "\nEXTRA_CONSTANT = 1\n" if mod == "aisac_teach.beamforming.dark" else ""))
+    labels = {label for label, _ in regen.plan(False, jobs=2)}
+    fast_files = {p.name for p in regen.claims_files() if json.loads(p.read_text())["method"] == "fast"}
+    assert labels == {regen.BOOK_MAPS.name} | fast_files
+    assert "claims_quick_alg4.json" not in labels

@@ -27,11 +27,11 @@ from __future__ import annotations
 import json
 import math
 
+from .claim_checks import _chain, _cmp, _gain, _means, _num, _over, _paired, _r
+
 __all__ = ["evaluate_claims", "claims_markdown", "claims_json", "claims_over_drops", "claims_over_drops_markdown",
            "drop_view", "wilson_interval",
            "CLAIMS"]
-
-_TOL = 1e-9
 
 CLAIMS = {
     "C1": "OptT1 >= OptT2 >= FixST (Figs. 6-8)",
@@ -46,41 +46,6 @@ CLAIMS = {
     "C10": "with psi = 0 the UAV flies over a larger region than with psi = 1 (Fig. 5, OptT1 and OptT2)",
     "C11": "the exact DP optimum bounds every heuristic (model check, not a paper claim)",
 }
-
-
-def _num(x) -> float:
-    return math.nan if x is None else float(x)
-
-
-def _means(data, **match):
-    """{(x, scheme, kind, schedule): per-drop values} of the rows that match (``[mean]`` for a row without them)."""
-    out = {}
-    for r in data.get("rows", []):
-        if all(r.get(k) == v for k, v in match.items()):
-            vals = r.get("values")
-            out[(r["x"], r["scheme"], r["kind"], r["schedule"])] = [_num(v) for v in (vals if vals else [r["mean"]])]
-    return out
-
-
-def _paired(*series):
-    """The mean of each series over the drops where every series is finite, and how many drops that is.
-
-    A comparison of means is only a comparison of the schemes if both means are over the same
-    UE drops: a drop where one side has no feasible trajectory is left out of *both* sides.
-    A series that is missing (``None``) gives no common drop.
-    """
-    if any(s is None for s in series):
-        return [math.nan] * len(series), 0
-    n = min(len(s) for s in series)
-    common = [d for d in range(n) if all(math.isfinite(s[d]) for s in series)]
-    if not common:
-        return [math.nan] * len(series), 0
-    return [sum(s[d] for d in common) / len(common) for s in series], len(common)
-
-
-def _over(n_common: int, means: dict) -> dict:
-    """``{"drops": n}`` when a check's means are over fewer drops than the figure has, else nothing (the usual case)."""
-    return {"drops": n_common} if n_common < max(len(v) for v in means.values()) else {}
 
 
 def _result(cid, figure, checks, reason_fail="", extra=None):
@@ -103,24 +68,6 @@ def _result(cid, figure, checks, reason_fail="", extra=None):
         reason = "no finite data (figure missing or every drop infeasible)"
     return {"id": cid, "claim": CLAIMS[cid], "figure": figure, "verdict": verdict, "numbers": numbers,
             "reason": reason}
-
-
-def _cmp(a, b, strict):
-    if not (math.isfinite(a) and math.isfinite(b)):
-        return None
-    if strict:
-        return a > b
-    return a >= b - _TOL * max(1.0, abs(b))
-
-
-def _chain(vals, increasing, strict):
-    """Whether consecutive values rise (or fall) throughout; None if any value is missing or there is no pair."""
-    oks = [_cmp(b, a, strict) if increasing else _cmp(a, b, strict) for a, b in zip(vals, vals[1:])]
-    return None if not oks or any(o is None for o in oks) else all(oks)
-
-
-def _r(x):
-    return None if not math.isfinite(x) else round(x, 4)
 
 
 def claim_scheme_order(figs):
@@ -256,13 +203,6 @@ def claim_gap_grows_with_Q(figs):
                 ok = _chain(gaps, True, True)
                 checks.append((f"{s} {sc}", ok, {"Q": xs, "gap": [_r(g) for g in gaps], **_over(n, m)}))
     return _result("C8", "fig8", checks, "")
-
-
-def _gain(a: float, b: float) -> float:
-    """The relative gain from ``a`` to ``b``; from 0 a rise is an infinite gain, no change none."""
-    if a != 0:
-        return (b - a) / abs(a)
-    return math.inf if b > a else (0.0 if b == a else -math.inf)
 
 
 def claim_convergence(figs):

@@ -104,8 +104,10 @@ def rate_map_key(scenario: Scenario, psi: int, method: str = "fast", backend=Non
     ``aisac_teach.__version__``, the cache format and
     :func:`aisac_teach.reproduce.cachekey.code_key` of the computation: a hash of the
     code of the model modules, of the beamforming package, of the module of the
-    method (``METHODS[method]``, also one you registered) and of the backend's module,
-    plus the versions of numpy, scipy, cvxpy, clarabel and numba.  Any change to that code
+    method (``METHODS[method]``, also one you registered) and of the backend's module, and
+    of every module these import (the modules of the *other* registered methods only where
+    something covered imports them: a change to ``fast.py`` keeps the keys of
+    ``method="paper"``), plus the versions of numpy, scipy, cvxpy, clarabel and numba.  Any change to that code
     misses the old files; no revision needs bumping.
 
     Returns

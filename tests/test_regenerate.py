@@ -168,12 +168,23 @@ def test_rejudge_restores_the_verdicts_of_the_stored_figures_and_keeps_the_data(
     assert rejudge(path) == []  # a second judgement changes nothing
 
 
-def test_a_change_to_a_module_only_fast_runs_leaves_the_alg4_file_fresh(regen, monkeypatch):
-    # dark.py is imported by fast.py alone: the Alg. 4 run (method "paper") cannot run it
+def _stale_after_editing(regen, monkeypatch, module) -> set:
     real = cachekey.module_source
     monkeypatch.setattr(cachekey, "module_source", lambda mod: real(mod) + (
-        "\nEXTRA_CONSTANT = 1\n" if mod == "aisac_teach.beamforming.dark" else ""))
-    labels = {label for label, _ in regen.plan(False, jobs=2)}
+        "\nEXTRA_CONSTANT = 1\n" if mod == module else ""))
+    return {label for label, _ in regen.plan(False, jobs=2)}
+
+
+def test_a_change_to_a_module_only_fast_runs_leaves_the_alg4_file_fresh(regen, monkeypatch):
+    # polish.py is imported by fast.py alone: the Alg. 4 run (method "paper") cannot run it
+    labels = _stale_after_editing(regen, monkeypatch, "aisac_teach.beamforming.polish")
     fast_files = {p.name for p in regen.claims_files() if json.loads(p.read_text())["method"] == "fast"}
     assert labels == {regen.BOOK_MAPS.name} | fast_files
     assert "claims_quick_alg4.json" not in labels
+
+
+def test_a_change_to_the_echo_qos_modules_stales_only_files_stored_with_that_qos(regen, monkeypatch):
+    labels = _stale_after_editing(regen, monkeypatch, "aisac_teach.beamforming.dark")
+    echo = {p.name for p in regen.claims_files()
+            if json.loads(p.read_text())["model"].get("ul_qos") == "echo" and json.loads(p.read_text())["method"] == "fast"}
+    assert labels == echo  # the default maps and every stored claims file use ul_qos = "clean"

@@ -16,7 +16,9 @@ table, so those imports are not followed to a method that is not among the key's
 (a module the key covers that imports it still brings it in).  So a change to ``fast.py`` or
 to a module only it imports (``dark.py``, ``polish.py``, ``powers.py``) keeps the results of
 ``method="paper"``, and the other way round; a module both import (``steps.py``,
-``dual.py``, ...) is in both keys.  ``tests/test_cachekey_reach.py`` checks, by tracing every
+``dual.py``, ...) is in both keys.  A module that only one model setting runs
+(:data:`CONDITIONAL_MODULES`: ``dark.py``, the echo QoS of ``ul_qos="echo"``) is left out of the
+keys of computations with another setting.  ``tests/test_cachekey_reach.py`` checks, by tracing every
 Python call of a run, that a key covers every module the run executed.  Library versions that shape the
 numbers (numpy, scipy, cvxpy, clarabel, numba) are part of the key too.
 """
@@ -106,6 +108,13 @@ def _callable_module(fn) -> str | None:
 #: The package whose ``__init__`` holds the method registry (its imports of the methods only fill it).
 _REGISTRY_PACKAGE = "aisac_teach.beamforming"
 
+#: Modules that run only under one model setting, ``{module: (SystemParams field, value)}``: left
+#: out of the key of a computation whose parameters have another value (with the modules only
+#: they import).  ``dark.py`` is imported by ``fast.py`` inside ``if ... prob.echo_qos``: only
+#: the echo QoS of ``ul_qos="echo"`` runs it.  ``tests/test_cachekey_reach.py`` traces runs with the
+#: other value and checks that none of these modules ran.
+CONDITIONAL_MODULES = {"aisac_teach.beamforming.dark": ("ul_qos", "echo")}
+
 
 @functools.lru_cache(maxsize=1024)
 def _imports_of_source(name: str, is_package: bool, source: str) -> frozenset:
@@ -152,8 +161,8 @@ def _registered_method_modules() -> set:
     return {m for m in (_callable_module(fn) for fn in METHODS.values()) if m is not None}
 
 
-def _reached(starts, cut: set) -> set:
-    """Every module reachable from ``starts`` by static imports, except the registry's edges to ``cut``.
+def _reached(starts, cut: set, skip=frozenset()) -> set:
+    """Every module reachable from ``starts`` by static imports, except the registry's edges to ``cut`` and ``skip``.
 
     This module is never among them: it computes the keys, not the results (a change to it that
     changes what keys cover changes the keys anyway).
@@ -165,20 +174,30 @@ def _reached(starts, cut: set) -> set:
             continue
         seen.add(name)
         for dep in module_imports(name):
-            if name == _REGISTRY_PACKAGE and dep in cut:
+            if (name == _REGISTRY_PACKAGE and dep in cut) or dep in skip:
                 continue
             todo.append(dep)
     return seen - {__name__}
 
 
-def code_modules(callables=(), packages=("aisac_teach.beamforming",), modules=MODEL_MODULES) -> list[str]:
+def _skipped(params) -> frozenset:
+    """The :data:`CONDITIONAL_MODULES` that ``params`` (SystemParams, a dict of fields, or None: none skipped) cannot run."""
+    if params is None:
+        return frozenset()
+    get = params.get if isinstance(params, dict) else lambda f, d=None: getattr(params, f, d)
+    return frozenset(m for m, (field, value) in CONDITIONAL_MODULES.items() if get(field, value) != value)
+
+
+def code_modules(callables=(), packages=("aisac_teach.beamforming",), modules=MODEL_MODULES, params=None) -> list[str]:
     """Sorted names of the modules whose code a key covers.
 
     ``modules``, each callable's module and each package's ``__init__``, and every module these
     import, directly or not (static imports anywhere in a module's code, :func:`module_imports`),
     except that the registry's imports of the methods (in ``aisac_teach.beamforming``) are not
     followed to a method that is not among the callables: a result depends on the code its
-    computation can run, and a module that nothing covered imports cannot run.
+    computation can run, and a module that nothing covered imports cannot run.  With ``params``
+    (the computation's :class:`~aisac_teach.params.SystemParams`), a module of
+    :data:`CONDITIONAL_MODULES` whose setting they do not have is not followed either.
     """
     starts = set(modules) | set(packages)
     own = set()
@@ -188,7 +207,7 @@ def code_modules(callables=(), packages=("aisac_teach.beamforming",), modules=MO
             if mod is not None:
                 starts.add(mod)
                 own.add(mod)
-    return sorted(_reached(starts, cut=_registered_method_modules() - own))
+    return sorted(_reached(starts, cut=_registered_method_modules() - own, skip=_skipped(params)))
 
 
 def _callable_source(fn) -> str:
@@ -215,7 +234,7 @@ def library_versions() -> dict:
     return out
 
 
-def code_key(callables=(), packages=("aisac_teach.beamforming",), modules=MODEL_MODULES) -> dict:
+def code_key(callables=(), packages=("aisac_teach.beamforming",), modules=MODEL_MODULES, params=None) -> dict:
     """What a cached result's key holds about the code: a digest per module, and the library versions.
 
     Parameters
@@ -227,6 +246,8 @@ def code_key(callables=(), packages=("aisac_teach.beamforming",), modules=MODEL_
     packages, modules : iterables of str
         Packages (their ``__init__`` and every module it imports, directly or not, the registry's
         imports of unused methods aside) and single modules (and their imports) whose code is covered.
+    params : SystemParams, dict or None
+        The computation's parameters: the :data:`CONDITIONAL_MODULES` they cannot run are left out.
 
     Returns
     -------
@@ -240,7 +261,7 @@ def code_key(callables=(), packages=("aisac_teach.beamforming",), modules=MODEL_
     """
     callables = [fn for fn in callables if fn is not None]
     h = hashlib.sha256()
-    for name in code_modules(callables, packages, modules):
+    for name in code_modules(callables, packages, modules, params):
         try:
             src = module_source(name)
         except (OSError, TypeError, ImportError):

@@ -186,7 +186,7 @@ def fig4(settings: Settings, ex: Executor) -> dict:
     cells = [sc.start_cell, (n // 2, n // 2)]
     docs = [{"format": _FORMAT, "fig": "fig4", "params": dataclasses.asdict(sc.params),
              "ue": sc.ue_positions.tolist(), "cell": list(cell), "outer_iter": settings.fig4_outer_iter,
-             "version": _version("paper")} for cell in cells]
+             "version": _version("paper", sc.params)} for cell in cells]
     slots = [_cache_get(ex.cache_dir, "fig4", doc) for doc in docs]
     todo = [i for i, got in enumerate(slots) if got is None]
     bar = progress_bar(len(cells), len(cells) - len(todo), "fig4: Alg. 4 at two slots", ex.progress)
@@ -339,7 +339,7 @@ def figure_data(name: str, settings: Settings, ex: Executor) -> dict:
 
 def _figure_key_doc(name, settings):
     return {"format": _FORMAT, "fig": name, "settings": settings.to_dict(),
-            "params": dataclasses.asdict(settings.base_params()), "version": _version(settings.method)}
+            "params": dataclasses.asdict(settings.base_params()), "version": _version(settings.method, settings.base_params())}
 
 
 def run_figure(name: str, settings: Settings, ex: Executor) -> dict:
@@ -358,14 +358,15 @@ def load_cached_figure(name: str, settings: Settings, cache_dir) -> dict | None:
 # ----------------------------------------------------------------------------
 # Small JSON cache (atomic writes)
 # ----------------------------------------------------------------------------
-def _version(method: str) -> dict:
+def _version(method: str, params) -> dict:
     """Package version and the code that computes a figure with beamforming ``method``: a change in either misses old caches.
 
     The code covered: the model, the beamforming and trajectory packages, this module
     and the executor, settings and rate-map modules, the modules of ``method`` and of Alg. 4
     (``"paper"``: Fig. 4 runs it whatever the method), and every module these import
     (:func:`aisac_teach.reproduce.cachekey.code_key`; the other registered methods' modules
-    only where one of these imports them).
+    only where one of these imports them; the modules that ``params`` cannot run, e.g. the echo
+    QoS's with ``ul_qos="clean"``, left out: ``cachekey.CONDITIONAL_MODULES``).
     """
     import aisac_teach
     from ..beamforming import METHODS
@@ -373,7 +374,7 @@ def _version(method: str) -> dict:
     return {"package": aisac_teach.__version__,
             **code_key(callables=(METHODS[method], METHODS["paper"]),
                        packages=("aisac_teach.beamforming", "aisac_teach.trajectory"),
-                       modules=MODEL_MODULES + _FIGURE_MODULES)}
+                       modules=MODEL_MODULES + _FIGURE_MODULES, params=params)}
 
 
 def _cache_path(cache_dir, sub, doc):

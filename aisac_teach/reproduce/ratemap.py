@@ -88,7 +88,7 @@ def _key_document(scenario: Scenario, psi: int, method: str, backend) -> dict:
         "backend": _backend_name(fn),
         "version": aisac_teach.__version__,
         # the code that computes the map: model, beamforming package, the method's and the backend's modules
-        **code_key(callables=(METHODS[method], fn)),
+        **code_key(callables=(METHODS[method], fn), params=scenario.params),
     }
 
 

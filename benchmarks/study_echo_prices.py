@@ -1,50 +1,38 @@
-"""Echo QoS priced into the dual uplink: a prototype search for psi = 1 echo slots, against fast.
+"""The echo QoS priced into the dual uplink: the priced search alone, and fast (which now uses it), on echo slots.
 
 Usage::
 
     python benchmarks/study_echo_prices.py [--slots 60] [--seed 1] [--radar-slots 16] [--radar-seed 11]
-        [--scales -1,4,11] [--n-explore 64] [--out benchmarks/results/study_echo_prices.md]
+        [--scales -1,4,11] [--n-explore 64] [--common-scale-only] [--out benchmarks/results/study_echo_prices.md]
 
-With ``ul_qos="echo"`` the UL QoS of UE k is, at fixed combiners, a linear cap on the echo sources
-``e_j = b_j^H S b_j`` (eq. (7), (12c)): ``sum_j m_kj e_j <= s_k / gamma_ul - clean_k``.  Priced by
-Lagrange multipliers ``mu_j >= 0`` beside the power budget, the DL part of the slot is a sum-rate
-problem under the weighted power ``sum_k w_k^H (I + sum_j mu_j b_j b_j^H) w_k``, and the
-uplink-downlink duality holds for such general linear constraints (Yu and Lan, IEEE Trans. Signal
-Process. 55(6), 2007): the dual uplink's noise covariance is ``N = I + sum_j mu_j b_j b_j^H``.  In
-the whitened channels ``N^{-1/2} hd_k`` it is the psi = 0 problem that
-:func:`aisac_teach.beamforming.dual.search_dual` solves, so for each price vector this prototype
+The priced search is :mod:`aisac_teach.beamforming.priced` (the method, with Yu and Lan's
+duality, is in its docstring): price vectors on a common log scale (``--scales lo,hi,n``:
+``10^lo`` to ``10^hi``) and, unless ``--common-scale-only``, driven per UE; each one's DL optimum by
+the dual search on whitened channels, with sensing beams where (P1a) needs them.  Here it runs as
+an independent solver of the slot, as first prototyped: its candidates and the dark starts
+(:func:`aisac_teach.beamforming.dark.dark_starts` without priced points), the best 3 feasible by
+objective, each climbed by the closed-form QT ascent (no SOCP), the best end kept: *priced*.
+*finished* continues from that point with fast's steps after its candidates (:func:`finish`).
 
-1. runs the dual search on ``sqrt(P) N^{-1/2} hd_k`` and maps its beams back,
-   ``w_k = sqrt(P) N^{-1/2} u_k``, rescaling ``P`` over a few rounds so that the true power is P_max;
-2. sets the closed-form receivers, and where (P1a) fails gives each location the sensing beam
-   along ``b_j`` that its floor needs (:func:`aisac_teach.beamforming.dark._light_dark`);
-3. keeps the point if it meets every constraint.
-
-The prices are ``mu_j = s g_j`` for scales ``s`` on a log grid (``--scales lo,hi,n``: ``10^lo`` to
-``10^hi``), ``g_j = max_k gamma_ul m_kj / s_k`` (the echo weight of location j relative to the UL
-signal it must not drown, at the closed-form combiners of the regularised zero-forcing start); the
-limit ``mu_j -> infinity`` of a set of locations is :func:`aisac_teach.beamforming.dark.dark_starts`,
-added as candidates.  The best ``3`` feasible candidates then take the closed-form QT ascent
-(:func:`aisac_teach.beamforming.steps.ascend` without SOCP steps) and the best end is the answer.
-No SOCP is solved.
-
-Against ``solve_fast``'s default on the echo slots of ``benchmarks/study_echo.py`` (the same draws),
-in one process; every point re-checked by :func:`aisac_teach.evaluate`.  Reported per sensing model:
-the throughput of the priced search over fast's (min, median, max; slots above 1.02 and below 0.98),
-where only one of them found a feasible point, and the median time per slot of each.  The prototype
-is numpy around the compiled dual search, one search per price vector: its time says what the
-search costs, not what a compiled method would.
+``solve_fast`` takes the best priced points as starts of its own (``dark_starts(priced=True)``, its
+default with ``ul_qos="echo"``), so *priced / fast* <= 1 is what fast should now give: fast at least
+as good as this independent search.  Slots: the echo slots of ``benchmarks/study_echo.py`` (the
+same draws), in one process; every point re-checked by :func:`aisac_teach.evaluate`.  Reported per
+sensing model: the ratios (min, median, max; slots above 1.02 and below 0.98), where only one found
+a feasible point, and the median time per slot of each.
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import platform
 import statistics
 import sys
 import time
 from pathlib import Path
+from unittest import mock
 
 import numpy as np
 
@@ -54,49 +42,21 @@ from bench_beamforming import cpu_model, write_report  # noqa: E402
 from study_echo import echo_slots, scenario  # noqa: E402
 
 import aisac_teach as at  # noqa: E402
-from aisac_teach.beamforming.dark import _light_dark, _Projected, dark_starts  # noqa: E402
-from aisac_teach.beamforming.dual import search_dual  # noqa: E402
+from aisac_teach.beamforming import dark as dark_module  # noqa: E402
+from aisac_teach.beamforming.dark import dark_starts  # noqa: E402
 from aisac_teach.beamforming.fast import solve_fast  # noqa: E402
+from aisac_teach.beamforming.priced import priced_candidates  # noqa: E402
 from aisac_teach.beamforming.problem import SlotProblem, VectorBeams  # noqa: E402
-from aisac_teach.beamforming.steps import Log, ascend, initial_beams, update_receivers  # noqa: E402
+from aisac_teach.beamforming.steps import Log, ascend  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def echo_scale(prob: SlotProblem, x: VectorBeams) -> np.ndarray:
-    """``g_j = max_k gamma_ul m_kj / s_k`` (J,): location j's echo weight against the UL signals, at x's combiners."""
-    s, _ = prob.ul_clean_terms(x.v)
-    return (prob.echo_weights(x.v) * prob.gamma_ul / s[:, None]).max(axis=0)
-
-
-def priced_beams(prob: SlotProblem, mu: np.ndarray, rng, n_explore: int, n_local: int, rounds: int = 3):
-    """Steps 1-2 for echo prices ``mu`` (J,): the beams (receivers set), or None when the dual search finds none."""
-    N = np.eye(prob.Q) + (prob.b.T * mu[None, :]) @ prob.b.conj()  # I + sum_j mu_j b_j b_j^H
-    ev, U = np.linalg.eigh(N)
-    N_mhalf = (U / np.sqrt(ev)[None, :]) @ U.conj().T
-    P, w = 1.0, None
-    for _ in range(rounds):
-        # hd_k^H w_k = (sqrt(P) N^{-1/2} hd_k)^H u_k: dark's projected channels with the Hermitian
-        # sqrt(P) N^{-1/2} for the projector (and its floors a little above (12b) for the sensing beams)
-        found = search_dual(_Projected(prob, np.sqrt(P) * N_mhalf), rng, n_explore, n_local, n_keep=1)
-        if not found:
-            return None
-        w = np.sqrt(P) * found[0][1] @ N_mhalf.T
-        P /= float(np.sum(np.abs(w) ** 2))  # the weighted budget that spends exactly P_max
-    w = w / np.sqrt(np.sum(np.abs(w) ** 2))
-    x = VectorBeams(w=w, v=prob.hu / np.linalg.norm(prob.hu, axis=1, keepdims=True),
-                    r=np.zeros((prob.J, prob.Q), complex), u=prob.b / np.linalg.norm(prob.b, axis=1, keepdims=True))
-    x = update_receivers(prob, x)
-    if np.any(prob.state(x).slack_sens < 0):
-        x = _light_dark(prob, x, range(prob.J))
-    return x
-
-
-def solve_priced(prob: SlotProblem, rng, scales, n_explore: int = 64, n_local: int = 8, n_ascend: int = 3):
-    """The prototype: ``(beams or None, feasible candidates, candidates)``."""
-    g = echo_scale(prob, update_receivers(prob, initial_beams(prob, "rzf")))
-    cands = [x for x in (priced_beams(prob, s * g, rng, n_explore, n_local) for s in scales) if x is not None]
-    cands += dark_starts(prob, rng, n_explore=n_explore, n_local=n_local)
+def solve_priced(prob: SlotProblem, rng, scales, n_explore: int = 64, n_local: int = 8, n_ascend: int = 3,
+                 per_ue: bool = True):
+    """The prototype: ``(beams or None, feasible candidates, candidates)``; ``per_ue``: also the per-UE prices."""
+    cands = priced_candidates(prob, rng, scales, per_ue=per_ue, n_explore=n_explore, n_local=n_local)
+    cands += dark_starts(prob, rng, n_explore=n_explore, n_local=n_local, priced=False)
     states = [prob.state(x) for x in cands]
     feasible = sorted(((st.objective_nats, i) for i, st in enumerate(states) if st.feasible), reverse=True)
     best, best_obj = None, -np.inf
@@ -108,31 +68,72 @@ def solve_priced(prob: SlotProblem, rng, scales, n_explore: int = 64, n_local: i
     return best, len(feasible), len(cands)
 
 
-def run_slot(s: dict, scales, n_explore: int) -> dict:
-    """fast and the priced search on slot s: times and throughputs re-checked by evaluate."""
+def finish(prob: SlotProblem, x: VectorBeams) -> VectorBeams:
+    """fast's steps after its candidates, from the feasible point x: what ``solve_fast`` would do with x as a start.
+
+    The closed-form QT ascent, the constrained SOCP steps where a closed-form step stopped at a
+    constraint (``constrained_iter=20``), the power rounds (3) and, where (P1a) or the echo QoS is
+    near binding, the beam polishes (2), with ``solve_fast``'s defaults; each step is monotone and
+    keeps every constraint, so the result is feasible and not below x.
+    """
+    from aisac_teach.beamforming.fast import _beam_rounds, _power_rounds, _sensing_side_tight
+
+    log = Log()
+    log.blocked = False
+    x, hist = ascend(prob, x, log, 40, 1e-7, allow_socp=False)
+    if log.blocked:
+        x, more = ascend(prob, x, log, 20, 1e-7, allow_socp=True, socp_tol=1e-5)
+        hist = hist + more
+    x, hist = _power_rounds(prob, x, hist, log, 3, 20, 1e-7, 1e-5)
+    st = prob.state(x)
+    if _sensing_side_tight(prob, st):
+        x, hist = _beam_rounds(prob, x, st, hist, log, 2, 1e-7)
+    return x
+
+
+def run_slot(s: dict, scales, n_explore: int, per_ue: bool = True) -> dict:
+    """fast, the priced search, and fast's finishing steps from the priced point on slot s (throughputs by evaluate)."""
     sc, q = scenario(s)
     prob = SlotProblem.at(sc, q, 1)
     t0 = time.perf_counter()
     res = solve_fast(prob)
     t1 = time.perf_counter()
-    x, n_feasible, n_cands = solve_priced(prob, np.random.default_rng(0), scales, n_explore)
+    with mock.patch.object(dark_module, "dark_starts", functools.partial(dark_starts, priced=False)):
+        unpriced = solve_fast(prob)  # fast before the priced starts: the dark sets alone
+    t_unpriced = time.perf_counter() - t1
+    t1 = time.perf_counter()
+    x, n_feasible, n_cands = solve_priced(prob, np.random.default_rng(0), scales, n_explore, per_ue=per_ue)
     t2 = time.perf_counter()
-    return {"fast_s": t1 - t0, "priced_s": t2 - t1, "feasible_candidates": n_feasible, "candidates": n_cands,
+    y = None if x is None else finish(prob, x)
+    t3 = time.perf_counter()
+    return {"fast_s": t1 - t0, "priced_s": t2 - t1, "finish_s": t3 - t2, "feasible_candidates": n_feasible,
+            "candidates": n_cands, "unpriced_s": t_unpriced,
             "fast": None if res.x is None else checked_throughput(sc, q, prob, res.x),
-            "priced": None if x is None else checked_throughput(sc, q, prob, x)}
+            "unpriced": None if unpriced.x is None else checked_throughput(sc, q, prob, unpriced.x),
+            "priced": None if x is None else checked_throughput(sc, q, prob, x),
+            "finished": None if y is None else checked_throughput(sc, q, prob, y)}
+
+
+def _ratios(group, num: str, den: str) -> dict:
+    both = [r for r in group if r[num] is not None and r[den] is not None]
+    ratios = [r[num] / r[den] for r in both]
+    nan = float("nan")
+    return {"both": len(both), "min": min(ratios) if ratios else nan,
+            "median": statistics.median(ratios) if ratios else nan, "max": max(ratios) if ratios else nan,
+            "above_1.02": sum(x > 1.02 for x in ratios), "below_0.98": sum(x < 0.98 for x in ratios),
+            f"{den}_only": sum(r[den] is not None and r[num] is None for r in group),
+            f"{num}_only": sum(r[den] is None and r[num] is not None for r in group)}
 
 
 def _summary(group) -> dict:
-    both = [r for r in group if r["fast"] is not None and r["priced"] is not None]
-    ratios = [r["priced"] / r["fast"] for r in both]
-    return {"slots": len(group), "both": len(both),
-            "min": min(ratios) if ratios else float("nan"), "median": statistics.median(ratios) if ratios else float("nan"),
-            "max": max(ratios) if ratios else float("nan"),
-            "above_1.02": sum(x > 1.02 for x in ratios), "below_0.98": sum(x < 0.98 for x in ratios),
-            "fast_only": sum(r["fast"] is not None and r["priced"] is None for r in group),
-            "priced_only": sum(r["fast"] is None and r["priced"] is not None for r in group),
+    return {"slots": len(group), "priced/fast": _ratios(group, "priced", "fast"),
+            "finished/fast": _ratios(group, "finished", "fast"),
+            "fast/unpriced": _ratios(group, "fast", "unpriced"),
             "fast_s": statistics.median(r["fast_s"] for r in group),
-            "priced_s": statistics.median(r["priced_s"] for r in group)}
+            "unpriced_s": statistics.median(r["unpriced_s"] for r in group),
+            "time_ratio": statistics.median(r["fast_s"] / r["unpriced_s"] for r in group),
+            "priced_s": statistics.median(r["priced_s"] for r in group),
+            "priced_finish_s": statistics.median(r["priced_s"] + r["finish_s"] for r in group)}
 
 
 def main(argv=None) -> int:
@@ -143,6 +144,8 @@ def main(argv=None) -> int:
     ap.add_argument("--radar-seed", type=int, default=11)
     ap.add_argument("--scales", default="-1,4,11", help="lo,hi,n: price scales 10^lo .. 10^hi, n of them (log grid)")
     ap.add_argument("--n-explore", type=int, default=64, help="random starts of each dual search")
+    ap.add_argument("--common-scale-only", action="store_true",
+                    help="only the common price scales and dark starts (the first prototype), no per-UE prices")
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "study_echo_prices.md"))
     a = ap.parse_args(argv)
     try:
@@ -156,25 +159,31 @@ def main(argv=None) -> int:
     t_start = time.perf_counter()
     warm = SlotProblem.at(*scenario(slots[0]), 1)  # warm-up, untimed (imports, compiled code)
     solve_fast(warm)
-    solve_priced(warm, np.random.default_rng(0), scales[:1], a.n_explore)
+    solve_priced(warm, np.random.default_rng(0), scales[:1], a.n_explore)  # (and priced.py's first call)
     rows = []
     for i, s in enumerate(slots):
-        r = run_slot(s, scales, a.n_explore)
+        r = run_slot(s, scales, a.n_explore, per_ue=not a.common_scale_only)
         rows.append(r)
         fmt = lambda v: "none" if v is None else f"{v:.3f}"  # noqa: E731
         print(f"{i:2d} {s['sensing_model']:5s} h={s['altitude_m']:.0f} cell={s['cell']}: fast {fmt(r['fast'])} "
-              f"({r['fast_s']:.2f} s), priced {fmt(r['priced'])} ({r['priced_s']:.2f} s, "
-              f"{r['feasible_candidates']} of {r['candidates']} candidates feasible)", flush=True)
-    lines = ["# The echo QoS priced into the dual uplink: a prototype against fast (psi = 1, `ul_qos=\"echo\"`)", "",
+              f"({r['fast_s']:.2f} s; without priced starts {fmt(r['unpriced'])}, {r['unpriced_s']:.2f} s), priced {fmt(r['priced'])} ({r['priced_s']:.2f} s, "
+              f"{r['feasible_candidates']} of {r['candidates']} candidates feasible), finished {fmt(r['finished'])} "
+              f"(+{r['finish_s']:.2f} s)", flush=True)
+    lines = ["# The echo QoS priced into the dual uplink: the priced search alone, and fast with its starts "
+             "(psi = 1, `ul_qos=\"echo\"`)", "",
              f"`python benchmarks/study_echo_prices.py --slots {a.slots} --seed {a.seed} --radar-slots {a.radar_slots} "
-             f"--radar-seed {a.radar_seed} --scales {a.scales} --n-explore {a.n_explore}` on {platform.machine()}, "
+             f"--radar-seed {a.radar_seed} --scales {a.scales} --n-explore {a.n_explore}"
+             f"{' --common-scale-only' if a.common_scale_only else ''}` on {platform.machine()}, "
              f"{cpu_model()}, {os.cpu_count()} CPUs, Python {platform.python_version()}, aisac_teach {at.__version__}; "
              f"{time.perf_counter() - t_start:.0f} s in all, load average (1 min) at the end {os.getloadavg()[0]:.1f}. "
-             "Throughputs in bit/s/Hz re-checked by `aisac_teach.evaluate`; ratios are priced / fast on the slots where "
-             "both found a feasible point. The method is in the script's docstring.", "",
-             "| sensing model | slots | both feasible | priced / fast: min | median | max | above 1.02 | below 0.98 | "
-             "only fast feasible | only priced feasible | median s: fast | priced |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+             "Throughputs in bit/s/Hz re-checked by `aisac_teach.evaluate`; a ratio is over the slots where both "
+             "found a feasible point. *priced*: the priced search (common scales, per-UE prices, dark starts, "
+             "closed-form ascent); *finished*: fast's steps after its candidates (SOCP steps at a constraint, "
+             "power rounds, beam polishes) from the priced point. The method is in the script's docstring.", "",
+             "| sensing model | slots | priced / fast: both | min | median | max | above 1.02 | below 0.98 | "
+             "finished / fast: both | min | median | max | above 1.02 | below 0.98 | only fast feasible | "
+             "median s: fast | priced | priced + finish |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     record = {"args": vars(a), "slots": slots, "rows": rows, "summary": {}}
     for model in ("paper", "radar"):
         group = [r for r, s in zip(rows, slots) if s["sensing_model"] == model]
@@ -182,15 +191,29 @@ def main(argv=None) -> int:
             continue
         m = _summary(group)
         record["summary"][model] = m
-        lines.append(f"| {'printed' if model == 'paper' else 'radar'} | {m['slots']} | {m['both']} | {m['min']:.4f} | "
-                     f"{m['median']:.4f} | {m['max']:.4f} | {m['above_1.02']} | {m['below_0.98']} | {m['fast_only']} | "
-                     f"{m['priced_only']} | {m['fast_s']:.3f} | {m['priced_s']:.3f} |")
-    lines += ["", "| slot | sensing model | altitude m | cell | fast | priced | priced / fast |", "| --- | --- | --- | --- | --- | --- | --- |"]
+        p, f = m["priced/fast"], m["finished/fast"]
+        lines.append(f"| {'printed' if model == 'paper' else 'radar'} | {m['slots']} | "
+                     + " | ".join(f"{d['both']} | {d['min']:.4f} | {d['median']:.4f} | {d['max']:.4f} | "
+                                  f"{d['above_1.02']} | {d['below_0.98']}" for d in (p, f))
+                     + f" | {f['fast_only']} | {m['fast_s']:.3f} | {m['priced_s']:.3f} | {m['priced_finish_s']:.3f} |")
+    lines += ["", "fast with the priced starts against fast without them (`dark_starts(priced=False)`, as before "
+              "`aisac_teach.beamforming.priced`), in the same run:", "",
+              "| sensing model | both feasible | fast / without: min | median | max | above 1.02 | below 0.98 | "
+              "median s: fast | without | median time ratio |", "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for model, m in record["summary"].items():
+        u = m["fast/unpriced"]
+        lines.append(f"| {'printed' if model == 'paper' else 'radar'} | {u['both']} | {u['min']:.4f} | {u['median']:.4f} | "
+                     f"{u['max']:.4f} | {u['above_1.02']} | {u['below_0.98']} | {m['fast_s']:.3f} | {m['unpriced_s']:.3f} | "
+                     f"{m['time_ratio']:.2f} |")
+    lines += ["", "| slot | sensing model | altitude m | cell | fast | without priced starts | priced | finished | "
+              "priced / fast | s: fast | without | priced + finish |",
+              "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    fmt = lambda v: "-" if v is None else round(v, 3)  # noqa: E731
     for i, (s, r) in enumerate(zip(slots, rows)):
         ratio = "-" if r["fast"] is None or r["priced"] is None else f"{r['priced'] / r['fast']:.4f}"
-        lines.append(f"| {i} | {s['sensing_model']} | {s['altitude_m']:.0f} | {tuple(s['cell'])} | "
-                     f"{'-' if r['fast'] is None else round(r['fast'], 3)} | "
-                     f"{'-' if r['priced'] is None else round(r['priced'], 3)} | {ratio} |")
+        lines.append(f"| {i} | {s['sensing_model']} | {s['altitude_m']:.0f} | {tuple(s['cell'])} | {fmt(r['fast'])} | "
+                     f"{fmt(r['unpriced'])} | {fmt(r['priced'])} | {fmt(r['finished'])} | {ratio} | {r['fast_s']:.2f} | "
+                     f"{r['unpriced_s']:.2f} | {r['priced_s'] + r['finish_s']:.2f} |")
     write_report(a.out, lines, record)
     return 0
 

@@ -1,10 +1,13 @@
 import dataclasses
+import functools
+from unittest import mock
 
 import numpy as np
 import pytest
 
 import aisac_teach as at
 from aisac_teach import beamforming as bf
+from aisac_teach.beamforming import dark as dark_module
 from aisac_teach.beamforming import dual
 from aisac_teach.beamforming import SlotProblem
 
@@ -213,12 +216,29 @@ def test_the_default_climb_is_never_below_the_socp_climb_and_gains_where_the_pol
         q = sc.position_of(*(9, 4) if "(9, 4)" in case else (4, 4))
     prob = SlotProblem.at(sc, q, 1)
     vals = []
-    for constrained in ("socp", "both"):
-        out = bf.fast.solve_fast(prob, constrained=constrained)
-        m = at.evaluate(sc, q, prob.to_beams(out.x), 1)  # independent re-check
-        assert m.feasible and np.all(m.sinr_sens > 0)
-        vals.append(m.throughput)
+    # the climbs are what is tested: without the priced starts, which reach a higher basin (89.2) from
+    # either climb at the printed echo slot (the next test)
+    with mock.patch.object(dark_module, "dark_starts", functools.partial(dark_module.dark_starts, priced=False)):
+        for constrained in ("socp", "both"):
+            out = bf.fast.solve_fast(prob, constrained=constrained)
+            m = at.evaluate(sc, q, prob.to_beams(out.x), 1)  # independent re-check
+            assert m.feasible and np.all(m.sinr_sens > 0)
+            vals.append(m.throughput)
     assert vals[1] >= gain * vals[0] - 1e-9
+
+
+def test_the_priced_starts_lift_the_printed_echo_slot_above_both_climbs():
+    """h = 100 m, UE seed 4856, cell (15, 13): the SOCP climb 62.1, the polished climb 81.2 bit/s/Hz;
+    a priced point of the echo QoS (aisac_teach.beamforming.priced) polishes to 89.2, whichever climb."""
+    sc = at.Scenario.paper(seed=4856, params=at.SystemParams.paper(altitude_m=100.0, ul_qos="echo",
+                                                                   sensing_model="paper"))
+    q = sc.position_of(15, 13)
+    prob = SlotProblem.at(sc, q, 1)
+    with mock.patch.object(dark_module, "dark_starts", functools.partial(dark_module.dark_starts, priced=False)):
+        before = at.evaluate(sc, q, prob.to_beams(bf.fast.solve_fast(prob).x), 1).throughput
+    for constrained in ("socp", "both"):
+        m = at.evaluate(sc, q, prob.to_beams(bf.fast.solve_fast(prob, constrained=constrained).x), 1)
+        assert m.feasible and m.throughput >= 1.05 * before
 
 
 def test_an_unknown_climb_is_refused():

@@ -39,7 +39,7 @@ def test_null_projector_is_the_complement_of_the_span():
 @pytest.mark.parametrize("altitude_m,seed,cell", ECHO_SLOTS)
 def test_dark_starts_are_feasible_and_keep_their_directions_dark(altitude_m, seed, cell):
     _, _, prob = _slot(altitude_m, seed, cell)
-    starts = dark_starts(prob, np.random.default_rng(0))
+    starts = dark_starts(prob, np.random.default_rng(0), priced=False)  # the dark sets alone (priced: test_study_echo_prices)
     assert starts, "some dark set gives a feasible start at this slot"
     nb = np.sum(np.abs(prob.b) ** 2, axis=1)
     for x in starts:

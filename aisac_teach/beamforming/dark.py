@@ -88,8 +88,15 @@ def _light_dark(prob: SlotProblem, x: VectorBeams, dark, rounds: int = 4, margin
     return x
 
 
-def dark_starts(prob: SlotProblem, rng, n_explore: int = 128, n_local: int = 12) -> list[VectorBeams]:
-    """Feasible starts with the sensing directions of each :func:`dark_sets` set kept dark (psi = 1)."""
+def dark_starts(prob: SlotProblem, rng, n_explore: int = 128, n_local: int = 12, priced: bool = True) -> list[VectorBeams]:
+    """Feasible starts for the echo QoS (psi = 1): each :func:`dark_sets` set kept dark, then the priced points.
+
+    With ``priced`` (the default) the best feasible points of the echo QoS priced into the dual
+    uplink follow (:func:`aisac_teach.beamforming.priced.priced_starts`): a dark set is the
+    infinite-price limit of its locations, and finite prices, per UE where one scale for all
+    fails, reach points between (on the printed echo slots of ``benchmarks/study_echo_prices.py``
+    up to 22 % above the best polish of the dark starts alone).
+    """
     from .dual import search_dual
 
     starts = []
@@ -104,4 +111,8 @@ def dark_starts(prob: SlotProblem, rng, n_explore: int = 128, n_local: int = 12)
         x = _light_dark(prob, update_receivers(prob, x), dark)
         if prob.state(x).feasible:
             starts.append(x)
+    if priced:
+        from .priced import priced_starts  # it builds on this module's projection and sensing beams
+
+        starts += priced_starts(prob, rng)
     return starts

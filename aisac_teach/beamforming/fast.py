@@ -21,7 +21,9 @@ The same problem as the paper's Alg. 4, computed differently:
   QoS, up to ``constrained_iter`` constrained SOCP steps continue along the constraint;
 * with ``ul_qos="echo"`` the echo QoS pins some ``b_j^H S b_j`` near zero: the DL optimum with
   those sensing directions kept dark, by the same dual search on projected channels
-  (:mod:`aisac_teach.beamforming.dark`), starts a polish of its own;
+  (:mod:`aisac_teach.beamforming.dark`), starts a polish of its own, and so do the best points of
+  the echo QoS priced into the dual uplink (:mod:`aisac_teach.beamforming.priced`: finite prices
+  between lit and dark, per UE where one scale fails);
 * when no candidate meets every QoS (the DL-optimal beams under-sense with
   ``sensing_model='radar'``, or null the sensing directions to kill the echo with
   ``ul_qos='echo'``), phase 1 (:mod:`aisac_teach.beamforming.feasibility`) first tests
@@ -92,9 +94,10 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
        phase 1 at some cells: ``tests/test_equal_power.py`` pins one).
     4. With ``ul_qos="echo"`` (``dark=True``), when no candidate met the QoS or a polish stopped
        at a constraint: the starts of :func:`aisac_teach.beamforming.dark.dark_starts` (the DL
-       optimum with chosen sensing directions kept dark) are polished too, and the best
-       feasible point of steps 2-4 goes on (at 3 of 8 echo slots of the benchmark 12-17 %
-       above step 3 alone).  When a dark start wins, the point without it is finished by steps
+       optimum with chosen sensing directions kept dark, then the best 3 feasible points of the
+       priced dual search of :mod:`aisac_teach.beamforming.priced`) are polished too, and the best
+       feasible point of steps 2-4 goes on (the dark starts: at 3 of 8 echo slots of the benchmark
+       12-17 % above step 3 alone; the priced ones: ``benchmarks/results/study_echo_prices.md``).  When a dark start wins, the point without it is finished by steps
        5 and 6 as well and returned if it ends higher, so ``dark=True`` never ends below
        ``dark=False``.
 

@@ -173,3 +173,33 @@ def test_plot_helpers_refuse_what_they_would_draw_wrong(ax):
             atp.plot_schedules(ax, [bad])
     with pytest.raises(ValueError, match="labels"):
         atp.plot_schedules(ax, [[0, 1], [1, 1]], labels=["one"])
+
+
+def _curve_data(values_by_x, drops):
+    from aisac_teach.reproduce.experiments import _curve_rows
+
+    pts = [{"x": x, "scheme": "optt1", "kind": "optimised", "schedule": sched, "values": list(v)}
+           for x, v in values_by_x.items() for sched in ("psi=0", "psi=1")]
+    return {"figure": "fig6a", "x_name": "T_s", "x": sorted(values_by_x), "rows": _curve_rows(pts),
+            "method": "fast", "model": {}}
+
+
+def _texts(fig):
+    return [t.get_text() for t in fig.texts]
+
+
+def test_a_mean_over_fewer_drops_is_drawn_open_and_said_under_the_figure():
+    data = _curve_data({10: [1.0, 2.0, None], 20: [2.0, 3.0, 4.0]}, 3)
+    fig = F.draw("fig6a", data)
+    assert F.PARTIAL_NOTE in _texts(fig)
+    ax = fig.axes[0]
+    open_markers = [ln for ln in ax.lines if ln.get_linestyle() == "None" and ln.get_markerfacecolor() == "white"]
+    assert {float(x) for ln in open_markers for x in ln.get_xdata()} == {10.0}  # the point with 2 of 3 drops
+    plt.close(fig)
+
+
+def test_complete_drops_draw_no_open_marker_and_no_note():
+    fig = F.draw("fig6a", _curve_data({10: [1.0, 2.0], 20: [2.0, 3.0]}, 2))
+    assert F.PARTIAL_NOTE not in _texts(fig)
+    assert not [ln for ln in fig.axes[0].lines if ln.get_markerfacecolor() == "white"]
+    plt.close(fig)

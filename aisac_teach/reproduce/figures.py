@@ -74,12 +74,33 @@ def _schemes(data):
     return list(dict.fromkeys(r["scheme"] for r in rows))
 
 
+def _partial(data, **match):
+    """(x, mean) of the points whose mean is over fewer drops than the run had (a drop without a feasible trajectory)."""
+    rows = [r for r in data["rows"] if all(r[k] == v for k, v in match.items())
+            and 0 < r.get("n", 0) < r.get("drops", 0) and math.isfinite(_f(r["mean"]))]
+    return [r["x"] for r in rows], [_f(r["mean"]) for r in rows]
+
+
 def _line(ax, data, label, ls="-", **match):
+    """One curve with its band; a point whose mean misses some drops gets an open marker. Whether any did."""
     x, m, lo, hi = _series(data, **match)
     st = style(match["scheme"])
     ax.plot(x, m, ls=ls, marker=st.marker, color=st.color, label=label, ms=5)
     if np.any(hi > lo):
         ax.fill_between(x, lo, hi, color=st.color, alpha=0.15, lw=0)
+    px, pm = _partial(data, **match)
+    if px:
+        ax.plot(px, pm, ls="none", marker=st.marker, ms=5, color=st.color, markerfacecolor="white", zorder=3)
+    return bool(px)
+
+
+#: The note under a figure with open markers.
+PARTIAL_NOTE = "open markers: mean over fewer drops (drops without a feasible trajectory left out)"
+
+
+def _note_partial(fig, any_partial: bool):
+    if any_partial:
+        fig.text(0.5, -0.02, PARTIAL_NOTE, ha="center", va="top", fontsize=7, color="0.3")
 
 
 def _fig4(data):
@@ -132,10 +153,12 @@ def _curves(data, title):
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6, 4))
+    partial = False
     for sched, ls in _SCHEDULE_LS.items():
         for s in _schemes(data):
-            _line(ax, data, f"{style(s).label}, {sched.replace('=', ' = ')}", ls, scheme=s, schedule=sched,
-                  kind="optimised")
+            partial |= _line(ax, data, f"{style(s).label}, {sched.replace('=', ' = ')}", ls, scheme=s,
+                             schedule=sched, kind="optimised")
+    _note_partial(fig, partial)
     ax.set_xlabel(_XLABEL[data["x_name"]])
     ax.set_ylabel("average system throughput (bit/s/Hz)")
     ax.set_xticks(data["x"])
@@ -151,17 +174,26 @@ def _fig7(data):
     fig, ax = plt.subplots(figsize=(6, 4))
     schemes = _schemes(data)
     width = 0.8 / len(schemes)
+    partial = False
     for i, s in enumerate(schemes):
         x, m, lo, hi = _series(data, scheme=s)
         err = np.vstack([m - lo, hi - m])
-        ax.bar(x + (i - (len(schemes) - 1) / 2) * width, m, width, color=style(s).color, label=style(s).label,
-               yerr=err if np.any(err > 0) else None, capsize=2)
+        bars = ax.bar(x + (i - (len(schemes) - 1) / 2) * width, m, width, color=style(s).color,
+                      label=style(s).label, yerr=err if np.any(err > 0) else None, capsize=2)
+        px, _ = _partial(data, scheme=s)
+        for bar, xi in zip(bars, x):
+            if xi in px:  # a mean over fewer drops: hatched
+                bar.set_hatch("//")
+                partial = True
     ax.set_xticks([1, 2, 3, 4])
     ax.set_xticklabels([f"Policy {p}" for p in (1, 2, 3, 4)])
     ax.set_ylabel("average system throughput (bit/s/Hz)")
     ax.set_title(f"T = {data['T_s']} s")
     ax.grid(alpha=0.3, axis="y")
     ax.legend(fontsize=8)
+    if partial:
+        fig.text(0.5, -0.02, PARTIAL_NOTE.replace("open markers", "hatched bars"), ha="center", va="top",
+                 fontsize=7, color="0.3")
     return fig
 
 
@@ -169,6 +201,7 @@ def _fig8(data):
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
+    partial = False
     for ax, sched in zip(axes, ("psi=0", "psi=1")):
         kinds = list(dict.fromkeys(r["kind"] for r in data["rows"]))
         for k in kinds:
@@ -179,7 +212,7 @@ def _fig8(data):
                 miss = [m for m in miss if m is not None and math.isfinite(m)]
                 if miss:  # random beams: how often they miss a QoS floor along the path
                     label += f" (misses QoS in {100 * max(miss):.0f} % of slots)"
-                _line(ax, data, label, style(k, BASELINE_STYLES).ls, scheme=s, kind=k, schedule=sched)
+                partial |= _line(ax, data, label, style(k, BASELINE_STYLES).ls, scheme=s, kind=k, schedule=sched)
         ax.set_xlabel(_XLABEL["Q"])
         ax.set_xticks(data["x"])
         ax.set_title(sched.replace("=", " = "))
@@ -187,6 +220,8 @@ def _fig8(data):
     axes[0].set_ylabel("average system throughput (bit/s/Hz)")
     handles, labels = axes[0].get_legend_handles_labels()
     fig.legend(handles, labels, fontsize=7, ncol=4, loc="lower center", bbox_to_anchor=(0.5, -0.16))
+    if partial:
+        fig.text(0.5, -0.30, PARTIAL_NOTE, ha="center", va="top", fontsize=7, color="0.3")
     return fig
 
 

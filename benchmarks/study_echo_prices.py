@@ -94,13 +94,14 @@ def finish(prob: SlotProblem, x: VectorBeams) -> VectorBeams:
 def run_slot(s: dict, scales, n_explore: int, per_ue: bool = True) -> dict:
     """fast, the priced search, and fast's finishing steps from the priced point on slot s (throughputs by evaluate)."""
     sc, q = scenario(s)
-    prob = SlotProblem.at(sc, q, 1)
+    # a fresh problem for each solver: none inherits another's warm state
     t0 = time.perf_counter()
-    res = solve_fast(prob)
+    res = solve_fast(SlotProblem.at(sc, q, 1))
     t1 = time.perf_counter()
     with mock.patch.object(dark_module, "dark_starts", functools.partial(dark_starts, priced=False)):
-        unpriced = solve_fast(prob)  # fast before the priced starts: the dark sets alone
+        unpriced = solve_fast(SlotProblem.at(sc, q, 1))  # fast before the priced starts: the dark sets alone
     t_unpriced = time.perf_counter() - t1
+    prob = SlotProblem.at(sc, q, 1)
     t1 = time.perf_counter()
     x, n_feasible, n_cands = solve_priced(prob, np.random.default_rng(0), scales, n_explore, per_ue=per_ue)
     t2 = time.perf_counter()
@@ -131,7 +132,6 @@ def _summary(group) -> dict:
             "fast/unpriced": _ratios(group, "fast", "unpriced"),
             "fast_s": statistics.median(r["fast_s"] for r in group),
             "unpriced_s": statistics.median(r["unpriced_s"] for r in group),
-            "time_ratio": statistics.median(r["fast_s"] / r["unpriced_s"] for r in group),
             "priced_s": statistics.median(r["priced_s"] for r in group),
             "priced_finish_s": statistics.median(r["priced_s"] + r["finish_s"] for r in group)}
 
@@ -197,23 +197,26 @@ def main(argv=None) -> int:
                                   f"{d['above_1.02']} | {d['below_0.98']}" for d in (p, f))
                      + f" | {f['fast_only']} | {m['fast_s']:.3f} | {m['priced_s']:.3f} | {m['priced_finish_s']:.3f} |")
     lines += ["", "fast with the priced starts against fast without them (`dark_starts(priced=False)`, as before "
-              "`aisac_teach.beamforming.priced`), in the same run:", "",
-              "| sensing model | both feasible | fast / without: min | median | max | above 1.02 | below 0.98 | "
-              "median s: fast | without | median time ratio |", "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+              "`aisac_teach.beamforming.priced`), in the same run. Their times are not compared here: in this "
+              "process the first solver of a slot (fast, and so the first table's fast column, an upper bound) "
+              "ran about twice as long as the second even where neither reaches the priced starts; "
+              "`benchmarks/bench_beamforming.py --baseline-rev` times the commit before them in a subprocess "
+              "(`beamforming_priced.md`).", "",
+              "| sensing model | both feasible | fast / without: min | median | max | above 1.02 | below 0.98 |",
+              "| --- | --- | --- | --- | --- | --- | --- |"]
     for model, m in record["summary"].items():
         u = m["fast/unpriced"]
         lines.append(f"| {'printed' if model == 'paper' else 'radar'} | {u['both']} | {u['min']:.4f} | {u['median']:.4f} | "
-                     f"{u['max']:.4f} | {u['above_1.02']} | {u['below_0.98']} | {m['fast_s']:.3f} | {m['unpriced_s']:.3f} | "
-                     f"{m['time_ratio']:.2f} |")
+                     f"{u['max']:.4f} | {u['above_1.02']} | {u['below_0.98']} |")
     lines += ["", "| slot | sensing model | altitude m | cell | fast | without priced starts | priced | finished | "
-              "priced / fast | s: fast | without | priced + finish |",
-              "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+              "priced / fast | s: fast | priced + finish |",
+              "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     fmt = lambda v: "-" if v is None else round(v, 3)  # noqa: E731
     for i, (s, r) in enumerate(zip(slots, rows)):
         ratio = "-" if r["fast"] is None or r["priced"] is None else f"{r['priced'] / r['fast']:.4f}"
         lines.append(f"| {i} | {s['sensing_model']} | {s['altitude_m']:.0f} | {tuple(s['cell'])} | {fmt(r['fast'])} | "
                      f"{fmt(r['unpriced'])} | {fmt(r['priced'])} | {fmt(r['finished'])} | {ratio} | {r['fast_s']:.2f} | "
-                     f"{r['unpriced_s']:.2f} | {r['priced_s'] + r['finish_s']:.2f} |")
+                     f"{r['priced_s'] + r['finish_s']:.2f} |")
     write_report(a.out, lines, record)
     return 0
 

@@ -31,7 +31,6 @@ import hashlib
 import importlib
 import importlib.util
 import inspect
-import pkgutil
 import sys
 
 __all__ = ["MODEL_MODULES", "code_key", "json_checksum", "code_modules", "library_versions", "module_source", "source_digest",
@@ -90,14 +89,6 @@ def source_digest(source: str) -> str:
 
 
 source_digest.cache_clear = _source_facts.cache_clear  # the memo is the parse's (digest and imports together)
-
-
-def _package_modules(package: str) -> list[str]:
-    pkg = importlib.import_module(package)
-    names = [package]
-    for info in pkgutil.walk_packages(pkg.__path__, prefix=package + "."):
-        names.append(info.name)
-    return names
 
 
 def _callable_module(fn) -> str | None:

@@ -122,16 +122,15 @@ def rekey(path: Path) -> bool:
 def main(argv=None) -> int:
     if argv is None:
         argv = sys.argv[1:]
-    if argv and argv[0] == "--rekey":
-        for name in argv[1:]:
-            print(f"{name}: {'new keys' if rekey(Path(name)) else 'keys unchanged'}")
-        return 0 if len(argv) > 1 else 2
-    if argv and argv[0] == "--rejudge":
+    # the two modes on stored files: each prints one or more lines per file
+    modes = {"--rekey": lambda path: [f"{path}: {'new keys' if rekey(path) else 'keys unchanged'}"],
+             "--rejudge": lambda path: rejudge(path) or [f"{path}: no verdict changed"]}
+    if argv and argv[0] in modes:
         if len(argv) < 2:
-            print("usage: make_claims_data.py --rejudge FILE [FILE ...]", file=sys.stderr)
+            print(f"usage: make_claims_data.py {argv[0]} FILE [FILE ...]", file=sys.stderr)
             return 2
         for name in argv[1:]:
-            for line in rejudge(Path(name)) or [f"{name}: no verdict changed"]:
+            for line in modes[argv[0]](Path(name)):
                 print(line)
         return 0
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])

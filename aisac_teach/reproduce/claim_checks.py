@@ -43,6 +43,12 @@ def _paired(*series):
     return [sum(s[d] for d in common) / len(common) for s in series], len(common)
 
 
+def _paired_gaps(firsts, seconds):
+    """``(gaps, n)``: first minus second at each x, every mean over the drops common to all of both curves."""
+    vals, n = _paired(*firsts, *seconds)
+    return [a - b for a, b in zip(vals[:len(firsts)], vals[len(firsts):])], n
+
+
 def _over(n_common: int, means: dict) -> dict:
     """``{"drops": n}`` when a check's means are over fewer drops than the figure has, else nothing (the usual case)."""
     return {"drops": n_common} if n_common < max(len(v) for v in means.values()) else {}

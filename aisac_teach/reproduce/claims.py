@@ -27,7 +27,7 @@ from __future__ import annotations
 import json
 import math
 
-from .claim_checks import _chain, _cmp, _gain, _means, _num, _over, _paired, _r
+from .claim_checks import _chain, _cmp, _gain, _means, _num, _over, _paired, _paired_gaps, _r
 
 __all__ = ["evaluate_claims", "claims_markdown", "claims_json", "claims_over_drops", "claims_over_drops_markdown",
            "drop_view", "wilson_interval",
@@ -145,8 +145,8 @@ def claim_gap_grows_with_T(figs):
         m = _means(d)
         for sc in ("psi=0", "psi=1"):
             for other in ("optt2", "fixst"):
-                vals, n = _paired(*(m.get((x, scheme, "optimised", sc)) for scheme in ("optt1", other) for x in xs))
-                gaps = [a - b for a, b in zip(vals[:len(xs)], vals[len(xs):])]
+                gaps, n = _paired_gaps([m.get((x, "optt1", "optimised", sc)) for x in xs],
+                                       [m.get((x, other, "optimised", sc)) for x in xs])
                 ok = _chain(gaps, True, False)
                 checks.append((f"optt1 - {other} {sc}", ok,
                                {"x": xs, "gap": [_r(g) for g in gaps], **_over(n, m)}))
@@ -198,8 +198,8 @@ def claim_gap_grows_with_Q(figs):
         m = _means(d)
         for s in sorted({k[1] for k in m}):
             for sc in ("psi=0", "psi=1"):
-                vals, n = _paired(*(m.get((x, s, k, sc)) for k in ("equal_power", "random") for x in xs))
-                gaps = [a - b for a, b in zip(vals[:len(xs)], vals[len(xs):])]
+                gaps, n = _paired_gaps([m.get((x, s, "equal_power", sc)) for x in xs],
+                                       [m.get((x, s, "random", sc)) for x in xs])
                 ok = _chain(gaps, True, True)
                 checks.append((f"{s} {sc}", ok, {"Q": xs, "gap": [_r(g) for g in gaps], **_over(n, m)}))
     return _result("C8", "fig8", checks, "")

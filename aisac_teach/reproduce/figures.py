@@ -98,9 +98,10 @@ def _line(ax, data, label, ls="-", **match):
 PARTIAL_NOTE = "open markers: mean over fewer drops (drops without a feasible trajectory left out)"
 
 
-def _note_partial(fig, any_partial: bool):
+def _note_partial(fig, any_partial: bool, y: float = -0.02, marks: str = "open markers"):
+    """:data:`PARTIAL_NOTE` under the figure (at height ``y``, naming ``marks``) if any point is partial."""
     if any_partial:
-        fig.text(0.5, -0.02, PARTIAL_NOTE, ha="center", va="top", fontsize=7, color="0.3")
+        fig.text(0.5, y, PARTIAL_NOTE.replace("open markers", marks), ha="center", va="top", fontsize=7, color="0.3")
 
 
 def _fig4(data):
@@ -191,9 +192,7 @@ def _fig7(data):
     ax.set_title(f"T = {data['T_s']} s")
     ax.grid(alpha=0.3, axis="y")
     ax.legend(fontsize=8)
-    if partial:
-        fig.text(0.5, -0.02, PARTIAL_NOTE.replace("open markers", "hatched bars"), ha="center", va="top",
-                 fontsize=7, color="0.3")
+    _note_partial(fig, partial, marks="hatched bars")
     return fig
 
 
@@ -220,8 +219,7 @@ def _fig8(data):
     axes[0].set_ylabel("average system throughput (bit/s/Hz)")
     handles, labels = axes[0].get_legend_handles_labels()
     fig.legend(handles, labels, fontsize=7, ncol=4, loc="lower center", bbox_to_anchor=(0.5, -0.16))
-    if partial:
-        fig.text(0.5, -0.30, PARTIAL_NOTE, ha="center", va="top", fontsize=7, color="0.3")
+    _note_partial(fig, partial, y=-0.30)  # below the legend
     return fig
 
 

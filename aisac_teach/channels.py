@@ -7,11 +7,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from .geometry import Scenario
-from .params import _check_point
+from .params import SPEED_OF_LIGHT_MPS, _check_point
 
 __all__ = ["Channels", "channels", "steering_vector", "elevation_angle", "reflection_coefficient", "SPEED_OF_LIGHT_MPS"]
-
-SPEED_OF_LIGHT_MPS = 299_792_458.0
 
 
 def elevation_angle(altitude_m, horizontal_m):
@@ -39,23 +37,12 @@ def steering_vector(theta, Q: int) -> np.ndarray:
 def reflection_coefficient(params, d_m) -> np.ndarray:
     """Magnitude alpha_j of the sensing channel G_j (eq. (7)) at slant distances ``d_m`` (metres).
 
-    ``params.sensing_model`` picks the formula:
-
-    * ``"paper"``: ``alpha_j = sigma_j / (2 d_j)``, as printed (no wavelength and
-      no two-way path loss, so the echo is ~35 dB above a UE's channel);
-    * ``"radar"``: the monostatic radar equation in amplitude,
-      ``alpha_j = sqrt(sigma_j) lambda / ((4 pi)^(3/2) d_j^2)`` with ``lambda = c / f_c``:
-      received power ``P G^2 lambda^2 sigma / ((4 pi)^3 d^4)`` for unit antenna gains.
-
-    ``sigma_j`` is ``params.rcs`` (m^2 for the radar model).
+    :meth:`aisac_teach.params.SystemParams.reflection_coefficient`, which holds both formulas
+    (``"paper"``: ``sigma_j / (2 d_j)``; ``"radar"``: ``sqrt(sigma_j) lambda / ((4 pi)^(3/2) d_j^2)``),
+    so that the link-budget guard of :class:`~aisac_teach.params.SystemParams` and the channels
+    use the same one.
     """
-    d = np.asarray(d_m, dtype=float)
-    if params.sensing_model == "radar":
-        wavelength_m = SPEED_OF_LIGHT_MPS / params.carrier_hz
-        return np.sqrt(params.rcs) * wavelength_m / ((4.0 * np.pi) ** 1.5 * d**2)
-    if params.sensing_model == "paper":
-        return params.rcs / (2.0 * d)
-    raise ValueError(f"sensing_model must be 'paper' or 'radar', got {params.sensing_model!r}")
+    return params.reflection_coefficient(d_m)
 
 
 @dataclass(frozen=True)

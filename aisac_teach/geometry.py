@@ -73,8 +73,8 @@ class Scenario:
         return np.stack(np.meshgrid(c, c, indexing="ij"), axis=-1)
 
     def position_of(self, ix, iy) -> np.ndarray:
-        """Centre of cell (ix, iy) in metres; accepts integers or integer arrays."""
-        ix, iy = np.asarray(ix), np.asarray(iy)
+        """Centre of cell (ix, iy) in metres; accepts integers or integer arrays (whole-valued floats too)."""
+        ix, iy = _cell_index("ix", ix), _cell_index("iy", iy)
         n = self.params.grid_n
         if np.any((ix < 0) | (ix >= n) | (iy < 0) | (iy >= n)):
             raise ValueError(f"cell index must be in [0, {n - 1}] on both axes, got ({ix}, {iy})")
@@ -84,7 +84,8 @@ class Scenario:
         """Index (ix, iy) of the cell that contains the point q (metres)."""
         q = np.asarray(q, dtype=float)
         a = self.params.area_m
-        if q.shape != (2,) or np.any(q < 0) or np.any(q > a):
+        # NaN fails every comparison, so the range test alone would let it through (to a garbage index)
+        if q.shape != (2,) or not np.all(np.isfinite(q)) or np.any(q < 0) or np.any(q > a):
             raise ValueError(f"q must be an (x, y) point inside [0, {a}]^2 m, got {q}")
         idx = np.minimum((q // self.params.cell_m).astype(int), self.params.grid_n - 1)
         return int(idx[0]), int(idx[1])
@@ -96,6 +97,16 @@ class Scenario:
     @property
     def end_cell(self) -> tuple[int, int]:
         return self.index_of(self.params.q_end)
+
+
+def _cell_index(name: str, value) -> np.ndarray:
+    """``value`` as an integer array: a cell index must be a whole number (1.5 names no cell)."""
+    arr = np.asarray(value)
+    if arr.dtype.kind in "iu":
+        return arr
+    if arr.dtype.kind == "f" and np.all(np.isfinite(arr)) and np.all(arr == np.round(arr)):
+        return arr.astype(int)
+    raise ValueError(f"cell index {name} must be a whole number (or an array of them), got {value!r}")
 
 
 def _points(name, value, area_m) -> np.ndarray:

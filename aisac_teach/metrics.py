@@ -249,6 +249,10 @@ def evaluate_channels(params, ch: Channels, beams: Beams, psi: int) -> Metrics:
     sens_den = _offdiag_sum(phi) + noise * np.sum(np.abs(LU) ** 2, axis=(1, 2))
     with np.errstate(invalid="ignore", divide="ignore"):
         sinr_sens = sens_signal / sens_den
+    if not psi:
+        # a psi = 0 slot senses nothing and needs no sensing combiner: an all-zero U_j collects no echo
+        # (0 / 0), read as SINR 0, not NaN; with psi = 1 (P1a) needs it, and _check_finite says so
+        sinr_sens = np.where((sens_signal == 0) & (sens_den == 0), 0.0, sinr_sens)
 
     weights = p.rate_weights(psi)
     rate_dl = weights[0] * np.log2(1.0 + sinr_dl)

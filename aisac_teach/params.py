@@ -20,6 +20,7 @@ __all__ = ["SystemParams", "PARAMETER_SOURCES", "MAX_PEAK_SNR_DB", "MAX_PEAK_ECH
            "db_to_linear", "dbm_to_w"]
 
 UL_QOS_READINGS = ("echo", "clean")
+SPEED_OF_LIGHT_MPS = 299_792_458.0
 #: Reflection coefficient alpha_j of eq. (7): "paper" as printed, sigma_j / (2 d_j);
 #: "radar" the monostatic radar equation, sqrt(sigma_j) lambda / ((4 pi)^(3/2) d_j^2).
 SENSING_MODELS = ("paper", "radar")
@@ -44,10 +45,14 @@ CALIBRATED_COMM_SINR_MIN_DB = 10.0 * math.log10(0.3)
 MAX_PEAK_SNR_DB = 110.0
 
 #: Largest peak echo SNR (dB): the sensing echo at the closest distance H_c,
-#: ``pmax_dbm + 20 log10(rcs / (2 altitude_m)) - noise_dbm`` (alpha_j = sigma_j / (2 d_j), eq. (7)).
+#: ``pmax_dbm + 20 log10 alpha(altitude_m) - noise_dbm`` with alpha of eq. (7) under the
+#: sensing model (:meth:`SystemParams.reflection_coefficient`; ``"paper"``: sigma_j / (2 d_j)).
 #: Found by test like :data:`MAX_PEAK_SNR_DB`: at 161 dB (rcs = 1000) about one slot in ten came
 #: back NaN, at 141 dB (rcs = 100) and 151 dB none.  The paper's setting has 101 dB.
 MAX_PEAK_ECHO_SNR_DB = 145.0
+
+#: alpha_j at the closest distance H_c under each sensing model, as the guard's message writes it.
+_ALPHA_AT_H = {"paper": "rcs / (2 altitude_m)", "radar": "sqrt(rcs) (c / carrier_hz) / ((4 pi)^1.5 altitude_m^2)"}
 
 
 def db_to_linear(value_db):
@@ -157,6 +162,14 @@ class SystemParams:
             _check_point(f"sensing_locations[{j}]", loc, area)
         object.__setattr__(self, "sensing_locations", tuple(tuple(float(c) for c in loc) for loc in locs))
         self._validate()
+        # one value, one representation: np.int64(3) and 3, 100 and 100.0 give equal parameters, the same
+        # rate-map key and JSON that the standard library writes
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if f.type in ("int", int):
+                object.__setattr__(self, f.name, int(value))
+            elif f.type in ("float", float):
+                object.__setattr__(self, f.name, float(value))
 
     def _validate(self):
         _check_int("K", self.K, 1, 64)
@@ -179,6 +192,9 @@ class SystemParams:
         _check_real("dl_fraction", self.dl_fraction, 0.0, 1.0, low_open=True, high_open=True)
         _check_real("echo_fraction", self.echo_fraction, 0.0, 1.0)
         _check_real("vmax_mps", self.vmax_mps, 0.0, math.inf, low_open=True)
+        for what, value in (("the period N tau_s", self.N * self.tau_s), ("the step vmax_mps tau_s", self.vmax_mps * self.tau_s)):
+            if not math.isfinite(value):
+                raise ValueError(f"tau_s = {self.tau_s!r} makes {what} infinite in double precision: give a smaller tau_s")
         if self.ul_qos not in UL_QOS_READINGS:
             raise ValueError(f"ul_qos must be one of {UL_QOS_READINGS}, got {self.ul_qos!r}")
         if not isinstance(self.sensing_model, str) or self.sensing_model not in SENSING_MODELS:
@@ -193,9 +209,10 @@ class SystemParams:
         echo = self.peak_echo_snr_db
         if echo > MAX_PEAK_ECHO_SNR_DB:
             raise ValueError(
-                f"link budget beyond double precision: peak echo SNR pmax_dbm + 20 log10(rcs / (2 altitude_m)) "
+                f"link budget beyond double precision: peak echo SNR pmax_dbm + 20 log10({_ALPHA_AT_H[self.sensing_model]}) "
                 f"- noise_dbm = {echo:.1f} dB must be <= {MAX_PEAK_ECHO_SNR_DB:g} dB (the receivers return NaN "
                 "above it); lower rcs or pmax_dbm, or raise noise_dbm or altitude_m"
+                + (" or carrier_hz" if self.sensing_model == "radar" else "")
             )
 
     # ----- constructors -------------------------------------------------
@@ -239,8 +256,29 @@ class SystemParams:
 
     @property
     def peak_echo_snr_db(self) -> float:
-        """SNR (dB) of a sensing echo at the closest distance H_c; at most :data:`MAX_PEAK_ECHO_SNR_DB`."""
-        return self.pmax_dbm + 20.0 * math.log10(self.rcs / (2.0 * self.altitude_m)) - self.noise_dbm
+        """SNR (dB) of a sensing echo at the closest distance H_c under the sensing model; at most :data:`MAX_PEAK_ECHO_SNR_DB`."""
+        return self.pmax_dbm + 20.0 * math.log10(float(self.reflection_coefficient(self.altitude_m))) - self.noise_dbm
+
+    def reflection_coefficient(self, d_m) -> np.ndarray:
+        """Magnitude alpha_j of the sensing channel G_j (eq. (7)) at slant distances ``d_m`` (metres).
+
+        ``sensing_model`` picks the formula:
+
+        * ``"paper"``: ``alpha_j = sigma_j / (2 d_j)``, as printed (no wavelength and
+          no two-way path loss, so the echo is ~35 dB above a UE's channel);
+        * ``"radar"``: the monostatic radar equation in amplitude,
+          ``alpha_j = sqrt(sigma_j) lambda / ((4 pi)^(3/2) d_j^2)`` with ``lambda = c / f_c``:
+          received power ``P G^2 lambda^2 sigma / ((4 pi)^3 d^4)`` for unit antenna gains.
+
+        ``sigma_j`` is ``rcs`` (m^2 for the radar model).
+        """
+        d = np.asarray(d_m, dtype=float)
+        if self.sensing_model == "radar":
+            wavelength_m = SPEED_OF_LIGHT_MPS / self.carrier_hz
+            return np.sqrt(self.rcs) * wavelength_m / ((4.0 * np.pi) ** 1.5 * d**2)
+        if self.sensing_model == "paper":
+            return self.rcs / (2.0 * d)
+        raise ValueError(f"sensing_model must be 'paper' or 'radar', got {self.sensing_model!r}")
 
     @property
     def beta0(self) -> float:

@@ -71,7 +71,9 @@ def aisac_trace(zeta, f_th: float, delta_min: int, delta_max: int) -> list[dict]
     The mechanism starts with interval ``delta_min``.  At each later sensing m
     it computes ``f_m = |zeta_m - zeta_{m-1}| / |zeta_{m-1}|`` (eq. (1)); at or
     below ``f_th`` the interval doubles, capped at ``delta_max``; above, it
-    halves (integer division), floored at ``delta_min``.
+    halves (integer division), floored at ``delta_min``.  "At" allows the rounding
+    of f in double precision (a few ulps of the zeta values), so that zeta 1 -> 1.1 with
+    ``f_th = 0.1`` doubles, as it does in exact arithmetic.
     """
     zeta = np.asarray(zeta, dtype=float)
     if zeta.ndim != 1 or zeta.size < 1 or not np.all(np.isfinite(zeta)):
@@ -93,7 +95,10 @@ def aisac_trace(zeta, f_th: float, delta_min: int, delta_max: int) -> list[dict]
                 f"zeta is 0 at sensing slot {previous}: the variation ratio f (eq. (1)) divides by it"
             )
         f = abs(zeta[slot] - zeta[previous]) / abs(zeta[previous])
-        if f <= f_th:
+        # "at or below f_th" in exact arithmetic: f carries the rounding of the difference and the division
+        # (zeta 1 -> 1.1 gives 0.10000000000000009 for 0.1), so the test allows a few ulps of its operands
+        rounding = 4.0 * np.finfo(float).eps * (abs(zeta[slot]) + abs(zeta[previous])) / abs(zeta[previous])
+        if f <= f_th + rounding:
             interval, decision = min(2 * interval, delta_max), "increase"
         else:
             interval, decision = max(interval // 2, delta_min), "decrease"

@@ -81,3 +81,22 @@ def test_the_psi0_only_list_matches_the_methods():
             assert "psi" in str(exc), (name, exc)
             refused.append(name)
     assert tuple(refused) == PSI0_ONLY_METHODS
+
+
+def _reproduce_with(setting, tmp_path, capsys):
+    """``reproduce fig7 --preset tiny --set SETTING``: its exit status and standard error."""
+    from aisac_teach.reproduce.cli import main
+
+    rc = main(["reproduce", "fig7", "--preset", "tiny", "--set", setting, "--out", str(tmp_path / "o"),
+               "--cache", str(tmp_path / "c"), "--no-progress"])
+    return rc, capsys.readouterr().err
+
+
+def test_a_grid_of_zero_cells_on_the_command_line_is_a_usage_error(tmp_path, capsys):
+    rc, err = _reproduce_with("grid_n=0", tmp_path, capsys)
+    assert rc == 2 and "grid_n" in err
+
+
+def test_an_unhashable_literal_on_the_command_line_is_a_usage_error(tmp_path, capsys):
+    rc, err = _reproduce_with("q_start={[1]:2}", tmp_path, capsys)
+    assert rc == 2 and "q_start" in err

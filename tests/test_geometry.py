@@ -47,3 +47,23 @@ def test_grid_helpers(scenario):
 def test_scenario_validation(params, ue, sens, match):
     with pytest.raises(ValueError, match=match):
         at.Scenario(params, ue, sens)
+
+
+def test_index_of_a_nan_position_is_a_value_error():
+    with pytest.raises(ValueError):
+        at.Scenario.paper().index_of((np.nan, 0.0))
+
+
+def test_position_of_a_fractional_index_is_a_value_error():
+    with pytest.raises(ValueError):
+        at.Scenario.paper().position_of(1.5, 0)
+
+
+def test_position_of_takes_whole_valued_indices_and_refuses_others():
+    sc = at.Scenario.paper()
+    np.testing.assert_array_equal(sc.position_of(2.0, np.int64(3)), sc.position_of(2, 3))
+    np.testing.assert_array_equal(sc.position_of(np.array([0.0, 1.0]), np.array([4, 5])),
+                                  sc.position_of(np.array([0, 1]), np.array([4, 5])))
+    for bad in ((True, 0), (0, np.inf), ("1", 0), (np.array([1.0, 1.5]), np.array([0, 0]))):
+        with pytest.raises(ValueError, match="cell index"):
+            sc.position_of(*bad)

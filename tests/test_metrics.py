@@ -209,3 +209,17 @@ def test_beams_validation():
         at.evaluate(sc, (500, 500), random_beams(rng, p), 2)
     with pytest.raises(ValueError, match="scenario needs"):
         at.evaluate(sc, (500, 500), at.Beams.from_vectors(np.ones((2, 12)), np.ones((2, 12)), np.ones((3, 12)), np.ones((3, 12))), 0)
+
+
+def test_evaluate_never_returns_a_nan_sinr():
+    rng = np.random.default_rng(0)
+    K, Q, J = 2, 3, 1
+    sc = at.Scenario(at.SystemParams.paper(K=K, Q=Q, sensing_locations=((375.0, 175.0),)), np.array([[100.0, 500.0], [800.0, 600.0]]))
+    w = 0.3 * (rng.normal(size=(K, Q)) + 1j * rng.normal(size=(K, Q)))
+    v = rng.normal(size=(K, Q)) + 1j * rng.normal(size=(K, Q))
+    r = 0.3 * (rng.normal(size=(J, Q)) + 1j * rng.normal(size=(J, Q)))
+    m = at.evaluate(sc, (500.0, 500.0), at.Beams.from_vectors(w, v, r, np.zeros((J, Q))), 0)
+    assert not np.any(np.isnan(m.sinr_sens))
+    np.testing.assert_array_equal(m.sinr_sens, 0.0)  # a psi = 0 slot with no sensing combiner senses nothing
+    with pytest.raises(ValueError, match="sinr_sens"):  # with psi = 1, (P1a) needs the combiner: said, not NaN
+        at.evaluate(sc, (500.0, 500.0), at.Beams.from_vectors(w, v, r, np.zeros((J, Q))), 1)

@@ -97,3 +97,25 @@ def test_default_carrier_matches_the_printed_beta0():
     p = at.SystemParams.paper()
     lam_m = at.channels.__globals__["SPEED_OF_LIGHT_MPS"] / p.carrier_hz
     assert abs(20 * math.log10(lam_m / (4 * math.pi)) - p.beta0_db) < 0.1
+
+
+def test_the_link_budget_guard_rejects_a_radar_budget_beyond_double_precision():
+    with pytest.raises(ValueError, match="link budget"):
+        at.SystemParams.paper(K=2, Q=3, sensing_locations=((375.0, 175.0), (600.0, 800.0)), sensing_model="radar", carrier_hz=1.0,
+          rcs=10.0, ul_qos="echo")
+
+
+def test_the_link_budget_guard_accepts_a_radar_budget_well_inside_double_precision():
+    assert at.SystemParams.paper(sensing_model="radar", rcs=1000.0).rcs == 1000.0
+
+
+def test_rate_map_keys_take_numpy_scalars_and_equal_values_give_one_key():
+    key = at.rate_map_key(at.Scenario.paper(params=at.SystemParams.paper(K=3)), 0)
+    assert at.rate_map_key(at.Scenario.paper(params=at.SystemParams.paper(K=np.int64(3))), 0) == key
+    assert at.rate_map_key(at.Scenario.paper(params=at.SystemParams.paper(altitude_m=100)), 0) == \
+        at.rate_map_key(at.Scenario.paper(params=at.SystemParams.paper(altitude_m=100.0)), 0)
+
+
+def test_a_slot_length_with_an_infinite_step_is_a_value_error_naming_it():
+    with pytest.raises(ValueError, match="tau_s"):
+        at.SystemParams.paper(tau_s=1e308)

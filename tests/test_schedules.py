@@ -88,3 +88,16 @@ def test_target_profile_slow_fast_slow():
     assert any(d == "decrease" for s, d in decisions.items() if 20 <= s < 40)
     with pytest.raises(ValueError, match="fast_mps"):
         at.target_range_profile(10, fast_mps=-1.0)
+
+
+def test_alg1_doubles_the_interval_at_f_equal_to_the_threshold():
+    trace = at.aisac_trace([1.0, 1.1, 1.0, 1.0, 1.0], 0.1, 1, 8)
+    assert trace[1]["decision"] == "increase"
+
+
+def test_alg1_halves_the_interval_just_above_the_threshold():
+    """The rounding allowance of f = f_th is a few ulps, not a tolerance: 1e-9 above f_th decreases."""
+    trace = at.aisac_trace([1.0, 1.1 + 1e-9, 1.0], 0.1, 1, 8)
+    assert trace[1]["decision"] == "decrease"
+    trace = at.aisac_trace([3.0, 3.3, 3.3], 0.1, 2, 8)  # 3 -> 3.3 is f = 0.1 as well, rounded above
+    assert trace[1]["decision"] == "increase" and trace[1]["interval"] == 4

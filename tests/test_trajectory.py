@@ -491,3 +491,30 @@ def test_result_is_read_only_and_prints_briefly():
     with pytest.raises(ValueError):
         tr.cells[0, 0] = 3
     assert repr(tr).startswith("Trajectory(scheme='dp', N=5, average=")
+
+
+def test_an_unreachable_end_cell_is_named_unreachable_not_a_move_count():
+    with pytest.raises(at.InfeasibleError) as err:
+        at.plan_trajectory(at.Scenario.paper(params=at.SystemParams.paper(vmax_mps=1.0)), 0, "dp", rates=lambda i, j, p: 1.0)
+    assert "401 moves" not in str(err.value) and "unreachable" in str(err.value)
+
+
+def test_a_start_off_every_cell_centre_is_refused_or_kept():
+    sc = at.Scenario.paper(params=at.SystemParams.paper(grid_n=7, vmax_mps=203.0))
+    try:
+        tr = at.plan_trajectory(sc, 0, "dp", rates=lambda i, j, p: 1.0)
+    except ValueError as err:
+        assert "q_start" in str(err) and "cell centre" in str(err)
+        return
+    assert np.allclose(tr.positions[0], sc.params.q_start) and np.allclose(tr.positions[-1], sc.params.q_end)
+
+
+def test_an_end_off_every_cell_centre_is_named_and_a_snapped_grid_plans():
+    from aisac_teach.reproduce.settings import grid_params
+
+    p = at.SystemParams.paper(q_end=(960.0, 525.0))
+    with pytest.raises(ValueError, match="q_end .*not a cell centre"):
+        at.plan_trajectory(at.Scenario.paper(params=p), 0, "dp", rates=lambda i, j, psi: 1.0)
+    snapped = grid_params(at.SystemParams.paper(N=12), 7)  # q_I, q_F moved to centres of the 7 x 7 grid
+    tr = at.plan_trajectory(at.Scenario.paper(params=snapped), 0, "dp", rates=lambda i, j, psi: 1.0)
+    assert np.allclose(tr.positions[0], snapped.q_start) and np.allclose(tr.positions[-1], snapped.q_end)

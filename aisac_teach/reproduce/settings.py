@@ -151,7 +151,8 @@ def parse_model_value(name: str, value):
                 import ast
 
                 value = ast.literal_eval(text)
-        except (ValueError, SyntaxError):
+        except (ValueError, SyntaxError, TypeError, MemoryError, RecursionError):
+            # literal_eval raises TypeError for an unhashable key ({[1]: 2}), the last two for deep nesting
             what = {"int": "an integer", "float": "a real-number", "tuple": "a tuple"}.get(kind, kind)
             raise ValueError(f"{name} must be {what} literal, got {text!r}") from None
     if kind == "int":
@@ -235,10 +236,10 @@ def grid_params(params: SystemParams, grid_n: int) -> SystemParams:
     V_max becomes ``cell sqrt(2) / tau`` (one cell per slot, diagonals included),
     so a finer grid means a slower UAV (the paper's reading of Fig. 6b).
     """
-    cell = params.area_m / grid_n
+    on_grid = dataclasses.replace(params, grid_n=grid_n)  # SystemParams checks grid_n (>= 1) before it divides
+    cell, grid_n = on_grid.cell_m, on_grid.grid_n
     return dataclasses.replace(
-        params,
-        grid_n=int(grid_n),
+        on_grid,
         vmax_mps=cell * math.sqrt(2.0) / params.tau_s,
         q_start=_centre_of_containing_cell(params.q_start, cell, grid_n),
         q_end=_centre_of_containing_cell(params.q_end, cell, grid_n),

@@ -115,6 +115,26 @@ def geometric_reach(scenario: Scenario) -> np.ndarray:
     return (ds[None] <= n) & (de[None] <= p.N - 1 - n)
 
 
+def check_on_cell_centres(scenario: Scenario) -> None:
+    """A ``ValueError`` naming q_start or q_end where it is not the centre of its cell.
+
+    The trajectories fly between cell centres (the grid of Alg. 5-6), so the first and last
+    positions are q_I and q_F only where those are centres; elsewhere a path would start and
+    end at another point than the one asked for.  :func:`aisac_teach.reproduce.settings.grid_params`
+    moves them to the centres of the cells that contain them, on purpose.
+    """
+    p = scenario.params
+    for name in ("q_start", "q_end"):
+        q = np.asarray(getattr(p, name))
+        centre = scenario.position_of(*scenario.index_of(q))
+        if not np.allclose(centre, q, rtol=0.0, atol=1e-9 * p.cell_m):
+            raise ValueError(
+                f"{name} = {tuple(q.tolist())} m is not a cell centre of the {p.grid_n} x {p.grid_n} grid "
+                f"(cells of {p.cell_m:g} m; the centre of its cell is {tuple(centre.tolist())}): trajectories fly "
+                f"between cell centres, so give {name} a centre (reproduce.settings.grid_params moves both there)"
+            )
+
+
 def check_cell(name, cell, grid_n):
     """``cell`` as a pair of ints ``(ix, iy)`` inside the grid, else a ``ValueError`` naming ``name``."""
     try:

@@ -15,7 +15,7 @@ import numpy as np
 from ..errors import InfeasibleError
 from ..geometry import Scenario
 from ..params import _check_psi
-from .grid import geometric_reach, grid_moves, min_moves, shift
+from .grid import check_on_cell_centres, geometric_reach, grid_moves, min_moves, shift
 from .rates import BeamformingRates, MapRates, check_rate_value
 
 __all__ = ["SearchContext", "as_rates", "as_schedule", "reachable_cells"]
@@ -95,6 +95,7 @@ class SearchContext:
     def __init__(self, scenario, psi, rates=None):
         if not isinstance(scenario, Scenario):
             raise ValueError(f"scenario must be a Scenario, got {type(scenario).__name__}")
+        check_on_cell_centres(scenario)
         p = scenario.params
         psi = as_schedule(psi, p.N)
         rates = as_rates(scenario, rates)
@@ -227,6 +228,19 @@ class SearchContext:
         """Raise InfeasibleError naming the first slot without a feasible reachable cell."""
         N, k = self.N, self.N - 1
         need = int(self.de[self.start])
+        if need > self.n * self.n:  # min_moves' mark of a cell no sequence of moves reaches
+            step, cell = self.params.max_step_m, self.params.cell_m
+            err = InfeasibleError(
+                [f"(Pf)/(Pg): q_F is unreachable from q_I: V_max tau = {step:g} m per slot allows no move "
+                 f"between cells of {cell:g} m"],
+                message=(
+                    f"no trajectory exists: q_F is unreachable from q_I, since V_max tau = {step:g} m is shorter "
+                    f"than a move to a neighbouring cell ({cell:g} m): raise vmax_mps or tau_s, or use fewer cells; "
+                    "slot 1 has no reachable cell"
+                ),
+            )
+            err.slot = 1
+            raise err
         if need > k:
             err = InfeasibleError(
                 [f"(Pf)/(Pg): q_F is {need} moves from q_I at V_max tau = {self.params.max_step_m:g} m per slot, "

@@ -246,3 +246,26 @@ def test_an_unknown_climb_is_refused():
     prob = SlotProblem.at(sc, sc.position_of(10, 10), 1)
     with pytest.raises(ValueError, match="constrained"):
         bf.fast.solve_fast(prob, constrained="sdr")
+
+
+@pytest.mark.parametrize("option, value", [("n_explore", -1), ("n_local", 0), ("polish_iter", 2.5),
+                                           ("n_polish", True), ("beam_rounds", -1), ("tol", float("nan")),
+                                           ("tol", 0.0), ("socp_tol", -1e-3), ("socp_tol", float("inf"))])
+def test_a_bad_option_of_fast_is_a_value_error_naming_it(option, value):
+    sc = at.Scenario.paper()
+    with pytest.raises(ValueError, match=option):
+        at.optimize_beamforming(sc, sc.position_of(10, 10), 0, method="fast", **{option: value})
+
+
+def test_fast_runs_the_echo_starts_where_no_candidate_is_blocked():
+    """Printed echo slot 18 of benchmarks/study_echo_prices.py (h = 250 m, cell (4, 11)): the
+    dual-search candidates polish freely to 136.6 bit/s/Hz, and the priced start reaches 141.5."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
+    from study_echo import echo_slots, scenario
+
+    sc, q = scenario(echo_slots(60, 1, 16, 11)[18])
+    res = at.optimize_beamforming(sc, q, 1, method="fast")
+    assert res.feasible and res.metrics.throughput >= 141.0

@@ -117,11 +117,3 @@ def test_a_grid_of_zero_cells_on_the_command_line_is_a_usage_error(tmp_path, cap
 def test_an_unhashable_literal_on_the_command_line_is_a_usage_error(tmp_path, capsys):
     rc, err = _reproduce_with("q_start={[1]:2}", tmp_path, capsys)
     assert rc == 2 and "q_start" in err
-
-
-@_known("solve_fast's options are not checked: n_explore=-1 fails in numpy ('negative dimensions are not "
-        "allowed'), tol=nan is accepted (fix at the top of solve_fast and solve_paper)")
-def test_a_bad_option_of_a_method_is_a_value_error_naming_it():
-    sc = at.Scenario.paper()
-    with pytest.raises(ValueError, match="n_explore"):
-        at.optimize_beamforming(sc, sc.position_of(10, 10), 0, method="fast", n_explore=-1)

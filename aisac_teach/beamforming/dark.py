@@ -31,7 +31,7 @@ import numpy as np
 from .problem import SlotProblem, VectorBeams
 from .steps import update_receivers
 
-__all__ = ["dark_sets", "dark_starts"]
+__all__ = ["dark_sets", "dark_starts", "echo_step"]
 
 
 class _Projected:
@@ -116,3 +116,26 @@ def dark_starts(prob: SlotProblem, rng, n_explore: int = 128, n_local: int = 12,
 
         starts += priced_starts(prob, rng)
     return starts
+
+
+def echo_step(prob: SlotProblem, rng, polish, best, any_blocked: bool):
+    """Step 4 of :func:`aisac_teach.beamforming.fast.solve_fast` with the echo QoS: the dark and priced starts.
+
+    ``polish(x) -> (x, history, blocked)`` is fast's ascent from a start; ``best`` is the best
+    feasible dual-search candidate (None if none met every QoS) and ``any_blocked`` whether a
+    constraint stopped one of their polishes.  Returns ``(point, objective, history,
+    need_fallback)``: the best polished start that meets every constraint (None, None, [] if
+    none does), and whether fast's phase 1 and constrained climbs must still run (they do
+    wherever no dual-search candidate met the QoS).
+
+    Every start is polished, whether or not a dual-search candidate met the QoS and was left
+    unblocked: at printed echo slot 18 of ``benchmarks/study_echo_prices.py`` the dual-search
+    candidates polish freely to 136.6 bit/s/Hz and a priced start reaches 141.5.
+    """
+    found, found_obj, found_hist = None, None, []
+    for x in dark_starts(prob, rng):
+        x, hist, _ = polish(x)
+        st = prob.state(x)
+        if st.feasible and (found_obj is None or st.objective_nats > found_obj):
+            found, found_obj, found_hist = x, st.objective_nats, hist
+    return found, found_obj, found_hist, True

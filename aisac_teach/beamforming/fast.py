@@ -92,8 +92,8 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
        (directions under the DL floors, ``P_max / K`` each), when they meet every QoS, start a
        second constrained ascent (under the radar model it ends well above the ascent from
        phase 1 at some cells: ``tests/test_equal_power.py`` pins one).
-    4. With ``ul_qos="echo"`` (``dark=True``), when no candidate met the QoS or a polish stopped
-       at a constraint: the starts of :func:`aisac_teach.beamforming.dark.dark_starts` (the DL
+    4. With ``ul_qos="echo"`` (``dark=True``), :func:`aisac_teach.beamforming.dark.echo_step`: the
+       starts of :func:`aisac_teach.beamforming.dark.dark_starts` (the DL
        optimum with chosen sensing directions kept dark, then the best 3 feasible points of the
        priced dual search of :mod:`aisac_teach.beamforming.priced`) are polished too, and the best
        feasible point of steps 2-4 goes on (the dark starts: at 3 of 8 echo slots of the benchmark
@@ -134,6 +134,9 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
 
     if constrained not in _CLIMBS:
         raise ValueError(f"constrained must be one of {_CLIMBS}, got {constrained!r}")
+    _check_options(n_explore=n_explore, n_local=n_local, polish_iter=polish_iter, fallback_iter=fallback_iter,
+                   constrained_iter=constrained_iter, n_polish=n_polish, power_rounds=power_rounds,
+                   beam_rounds=beam_rounds, tol=tol, socp_tol=socp_tol)
     log = Log()
     t0 = time.perf_counter()
     rng = np.random.default_rng(0) if rng is None else rng
@@ -176,17 +179,14 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
         ok, obj = _better(prob, x, best_obj)
         if ok:
             best, best_obj, best_hist, dual_powers = x, obj, hist, _simplex(t_dual)
-    dark_best, dark_obj, dark_hist = None, None, []
-    if dark and prob.echo_qos and (best is None or any_blocked):
-        # the echo QoS: DL-optimal beams with chosen sensing directions kept dark (dark.py); kept
-        # beside the phase-1 ascent below, which finds other (sometimes better) basins
-        from .dark import dark_starts
+    dark_best, dark_obj, dark_hist, need_fallback = None, None, [], True
+    if dark and prob.echo_qos:
+        # the echo QoS: its starts, and whether phase 1 and the climbs below must still run, are
+        # dark.echo_step's; only the echo QoS runs dark.py (cachekey.CONDITIONAL_MODULES), so a
+        # change there keeps the keys of every result with the clean UL QoS
+        from .dark import echo_step
 
-        for x in dark_starts(prob, rng):
-            x, hist, _ = polish(x)
-            ok, obj = _better(prob, x, dark_obj)
-            if ok:
-                dark_best, dark_obj, dark_hist = x, obj, hist
+        dark_best, dark_obj, dark_hist, need_fallback = echo_step(prob, rng, polish, best, any_blocked)
     if dual_powers is None and found:  # no feasible candidate: still the DL optimum's dual powers
         dual_powers = _simplex(found[0][2])
     closest = None
@@ -199,7 +199,7 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
         closest = base.copy()
         closest.w = found[0][1]
         closest = update_receivers(prob, closest)
-    elif best is None:
+    elif best is None and need_fallback:
         log.notes.append("no dual-search candidate met every QoS: phase 1 and the constrained ascent")
         start = None
         if found:
@@ -269,6 +269,22 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
     log.wall_time_s = time.perf_counter() - t0
     return MethodOutput(x=best, history_nats=best_hist, log=log, closest=closest, recovery=RECOVERY,
                         dual_powers=dual_powers, **certification(prob, log, best))
+
+
+#: The smallest value of each whole-number option of :func:`solve_fast`.
+_INT_OPTIONS = {"n_explore": 0, "n_local": 1, "polish_iter": 0, "fallback_iter": 0, "constrained_iter": 0,
+                "n_polish": 1, "power_rounds": 0, "beam_rounds": 0}
+
+
+def _check_options(**options) -> None:
+    """A ValueError naming the first option of :func:`solve_fast` outside its range (whole numbers, positive tolerances)."""
+    for name, value in options.items():
+        if name in _INT_OPTIONS:
+            lo = _INT_OPTIONS[name]
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < lo:
+                raise ValueError(f"{name} must be a whole number >= {lo}, got {value!r}")
+        elif isinstance(value, bool) or not isinstance(value, (int, float, np.floating)) or not 0 < value < np.inf:
+            raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
 
 
 #: How the constrained ascent climbs from phase 1's point (``solve_fast(constrained=...)``).

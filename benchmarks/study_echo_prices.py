@@ -44,7 +44,7 @@ from study_echo import echo_slots, scenario  # noqa: E402
 import aisac_teach as at  # noqa: E402
 from aisac_teach.beamforming import dark as dark_module  # noqa: E402
 from aisac_teach.beamforming.dark import dark_starts  # noqa: E402
-from aisac_teach.beamforming.fast import solve_fast  # noqa: E402
+from aisac_teach.beamforming.fast import finish_point, polish_start, solve_fast  # noqa: E402
 from aisac_teach.beamforming.priced import priced_candidates  # noqa: E402
 from aisac_teach.beamforming.problem import SlotProblem, VectorBeams  # noqa: E402
 from aisac_teach.beamforming.steps import Log, ascend  # noqa: E402
@@ -71,23 +71,16 @@ def solve_priced(prob: SlotProblem, rng, scales, n_explore: int = 64, n_local: i
 def finish(prob: SlotProblem, x: VectorBeams) -> VectorBeams:
     """fast's steps after its candidates, from the feasible point x: what ``solve_fast`` would do with x as a start.
 
-    The closed-form QT ascent, the constrained SOCP steps where a closed-form step stopped at a
-    constraint (``constrained_iter=20``), the power rounds (3) and, where (P1a) or the echo QoS is
-    near binding, the beam polishes (2), with ``solve_fast``'s defaults; each step is monotone and
-    keeps every constraint, so the result is feasible and not below x.
+    fast's own functions with its defaults: the polish of a start
+    (:func:`~aisac_teach.beamforming.fast.polish_start`: the closed-form QT ascent, then SOCP steps
+    where a closed-form step stopped at a constraint), then steps 5 and 6
+    (:func:`~aisac_teach.beamforming.fast.finish_point`: the power rounds and, where (P1a) or the
+    echo QoS is near binding, the beam polishes); each step is monotone and keeps every
+    constraint, so the result is feasible and not below x.
     """
-    from aisac_teach.beamforming.fast import _beam_rounds, _power_rounds, _sensing_side_tight
-
     log = Log()
-    log.blocked = False
-    x, hist = ascend(prob, x, log, 40, 1e-7, allow_socp=False)
-    if log.blocked:
-        x, more = ascend(prob, x, log, 20, 1e-7, allow_socp=True, socp_tol=1e-5)
-        hist = hist + more
-    x, hist = _power_rounds(prob, x, hist, log, 3, 20, 1e-7, 1e-5)
-    st = prob.state(x)
-    if _sensing_side_tight(prob, st):
-        x, hist = _beam_rounds(prob, x, st, hist, log, 2, 1e-7)
+    x, hist, _ = polish_start(prob, x, log)
+    x, _ = finish_point(prob, x, hist, log)
     return x
 
 

@@ -62,7 +62,7 @@ from .feasibility import phase_one
 from .powers import power_step
 from .steps import Log, ascend, initial_beams, update_receivers
 
-__all__ = ["solve_fast"]
+__all__ = ["solve_fast", "polish_start", "finish_point"]
 
 #: How ``"fast"`` obtains vectors (it never relaxes to matrices).
 RECOVERY = "none needed: beams are optimised as vectors"
@@ -149,22 +149,8 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
     any_blocked = False
 
     def polish(x):
-        """The psi = 1 ascent from x: ``(x, history, whether a constraint stopped a closed-form step)``."""
-        st = prob.state(x)
-        hist = [st.objective_nats]
-        blocked = False
-        if prob.psi and st.feasible:
-            log.blocked = False
-            x, hist = ascend(prob, x, log, polish_iter, tol, allow_socp=False)
-            blocked = log.blocked
-            if blocked:
-                # a closed-form step would break (P1a) or the echo QoS: go on along the constraint
-                if constrained == "polish":
-                    x, hist = _beam_rounds(prob, x, prob.state(x), hist, log, beam_rounds, tol)
-                else:
-                    x, more = ascend(prob, x, log, constrained_iter, tol, allow_socp=True, socp_tol=socp_tol)
-                    hist = hist + more
-        return x, hist, blocked
+        return polish_start(prob, x, log, constrained=constrained, polish_iter=polish_iter,
+                            constrained_iter=constrained_iter, beam_rounds=beam_rounds, tol=tol, socp_tol=socp_tol)
 
     for value, w, t_dual in found:
         if any(abs(value - s) <= 1e-6 * abs(value) for s in seen):
@@ -240,14 +226,8 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
         best, best_hist, closest = dark_best, dark_hist, None
 
     def finish(x, hist):
-        """Steps 5 and 6: the power rounds, then the beam rounds where (P1a) or the echo QoS is near binding."""
-        if prob.psi and power_rounds and constrained != "polish":
-            x, hist = _power_rounds(prob, x, hist, log, power_rounds, constrained_iter, tol, socp_tol)
-        if prob.psi and beam_rounds:
-            st = prob.state(x)
-            if _sensing_side_tight(prob, st):
-                x, hist = _beam_rounds(prob, x, st, hist, log, beam_rounds, tol)
-        return x, hist
+        return finish_point(prob, x, hist, log, constrained=constrained, power_rounds=power_rounds,
+                            constrained_iter=constrained_iter, beam_rounds=beam_rounds, tol=tol, socp_tol=socp_tol)
 
     if best is not None:
         best, best_hist = finish(best, best_hist)
@@ -269,6 +249,48 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
     log.wall_time_s = time.perf_counter() - t0
     return MethodOutput(x=best, history_nats=best_hist, log=log, closest=closest, recovery=RECOVERY,
                         dual_powers=dual_powers, **certification(prob, log, best))
+
+
+
+def polish_start(prob: SlotProblem, x, log, *, constrained: str = "both", polish_iter: int = 40,
+                 constrained_iter: int = 20, beam_rounds: int = 2, tol: float = 1e-7, socp_tol: float = 1e-5):
+    """Step 2's polish of a start x (psi = 1): ``(x, history, whether a constraint stopped a closed-form step)``.
+
+    The closed-form QT ascent (``polish_iter`` steps); where a step would break (P1a) or the
+    echo QoS, it goes on along the constraint: ``constrained_iter`` SOCP steps, or
+    (``constrained="polish"``) the beam polishes.  With psi = 0, or an infeasible x, x is
+    returned as it is.  Defaults: :func:`solve_fast`'s.
+    """
+    st = prob.state(x)
+    hist = [st.objective_nats]
+    blocked = False
+    if prob.psi and st.feasible:
+        log.blocked = False
+        x, hist = ascend(prob, x, log, polish_iter, tol, allow_socp=False)
+        blocked = log.blocked
+        if blocked:
+            if constrained == "polish":
+                x, hist = _beam_rounds(prob, x, prob.state(x), hist, log, beam_rounds, tol)
+            else:
+                x, more = ascend(prob, x, log, constrained_iter, tol, allow_socp=True, socp_tol=socp_tol)
+                hist = hist + more
+    return x, hist, blocked
+
+
+def finish_point(prob: SlotProblem, x, hist, log, *, constrained: str = "both", power_rounds: int = 3,
+                 constrained_iter: int = 20, beam_rounds: int = 2, tol: float = 1e-7, socp_tol: float = 1e-5):
+    """Steps 5 and 6 from a feasible x (psi = 1): the power rounds, then the beam rounds where (P1a) or the echo QoS is near binding.
+
+    Returns ``(x, history)``; each round is kept only if it gains, so x ends feasible and not
+    lower.  Defaults: :func:`solve_fast`'s.
+    """
+    if prob.psi and power_rounds and constrained != "polish":
+        x, hist = _power_rounds(prob, x, hist, log, power_rounds, constrained_iter, tol, socp_tol)
+    if prob.psi and beam_rounds:
+        st = prob.state(x)
+        if _sensing_side_tight(prob, st):
+            x, hist = _beam_rounds(prob, x, st, hist, log, beam_rounds, tol)
+    return x, hist
 
 
 #: The smallest value of each whole-number option of :func:`solve_fast`.

@@ -257,7 +257,10 @@ class SystemParams:
     @property
     def peak_echo_snr_db(self) -> float:
         """SNR (dB) of a sensing echo at the closest distance H_c under the sensing model; at most :data:`MAX_PEAK_ECHO_SNR_DB`."""
-        return self.pmax_dbm + 20.0 * math.log10(float(self.reflection_coefficient(self.altitude_m))) - self.noise_dbm
+        alpha = float(self.reflection_coefficient(self.altitude_m))
+        if alpha == 0.0:  # an rcs so small that alpha underflows: no echo to resolve
+            return -math.inf
+        return self.pmax_dbm + 20.0 * math.log10(alpha) - self.noise_dbm
 
     def reflection_coefficient(self, d_m) -> np.ndarray:
         """Magnitude alpha_j of the sensing channel G_j (eq. (7)) at slant distances ``d_m`` (metres).

@@ -3,12 +3,12 @@
 A pass of hostile inputs over the public API (session of 2026-12-17) found twelve, mended since
 (each is a test beside its module's); a longer climb on echo slots found the one below. Its fix
 belongs in a module that the cache keys cover (``fast.py`` or ``steps.py``), so it lands with a
-regeneration of the stored results (CONTRIBUTING, "Refreshing stored outputs"). ``strict=True``: once the behaviour is right the test
-passes, pytest reports XPASS as a failure, and the fix removes the mark. Each reproducer is the
+regeneration of the stored results (CONTRIBUTING, "Refreshing stored outputs"). ``strict=True``:
+once the behaviour is right the test passes, pytest reports XPASS as a failure, and the fix
+removes the mark. Each reproducer is the
 smallest input seen to fail; the fix should hold for the general case, not this input alone.
 """
 
-import numpy as np
 import pytest
 
 import aisac_teach as at

@@ -5,8 +5,8 @@ A pass of hostile inputs over the public API (session of 2026-12-17) found twelv
 belongs in a module that the cache keys cover (``fast.py`` or ``steps.py``), so it lands with a
 regeneration of the stored results (CONTRIBUTING, "Refreshing stored outputs"). ``strict=True``:
 once the behaviour is right the test passes, pytest reports XPASS as a failure, and the fix
-removes the mark. Each reproducer is the
-smallest input seen to fail; the fix should hold for the general case, not this input alone.
+removes the mark. Each reproducer is the smallest input seen to fail; the fix should hold for
+the general case, not this input alone.
 """
 
 import pytest

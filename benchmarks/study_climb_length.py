@@ -26,7 +26,8 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_beamforming import cpu_model, make_slots, write_report  # noqa: E402
+from bench_beamforming import cpu_model, write_report  # noqa: E402
+from study_echo import echo_slots, scenario  # noqa: E402
 
 import aisac_teach as at  # noqa: E402
 
@@ -36,16 +37,12 @@ FAST_STEPS = 60
 
 
 def echo_slot(seed: int, index: int) -> tuple:
-    """``(scenario, q, slot dict)`` of echo slot ``index`` of ``bench_beamforming.make_slots(60, seed)``."""
-    slots = [s for s in make_slots(60, seed) if s["ul_qos"] == "echo"]
+    """``(scenario, q, slot dict)`` of printed echo slot ``index`` of ``study_echo.echo_slots`` (bench_beamforming's draw)."""
+    slots = echo_slots(60, seed, 0, 0)
     if not 0 <= index < len(slots):
         raise ValueError(f"slot index must be in [0, {len(slots) - 1}], got {index}")
-    s = slots[index]
-    kw = dict(altitude_m=s["altitude_m"], ul_qos="echo")
-    if s["literal_thresholds"]:
-        kw.update(sinr_dl_min_db=0.3, sinr_ul_min_db=0.3)
-    sc = at.Scenario.paper(seed=s["ue_seed"], params=at.SystemParams.paper(**kw))
-    return sc, sc.position_of(*s["cell"]), s
+    sc, q = scenario(slots[index])
+    return sc, q, slots[index]
 
 
 def climb_lengths(sc, q, steps, socp_tol: float) -> list[dict]:

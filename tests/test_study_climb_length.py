@@ -14,7 +14,8 @@ from bench_beamforming import make_slots  # noqa: E402
 def test_echo_slot_is_the_benchmark_draw_it_names():
     sc, q, s = scl.echo_slot(1, 9)
     echo = [x for x in make_slots(60, 1) if x["ul_qos"] == "echo"]
-    assert s == echo[9] and sc.params.ul_qos == "echo" and sc.params.altitude_m == s["altitude_m"]
+    assert {k: s[k] for k in echo[9]} == echo[9] and sc.params.ul_qos == "echo"
+    assert sc.params.altitude_m == s["altitude_m"]
     assert tuple(q) == tuple(sc.position_of(*s["cell"]))
     with pytest.raises(ValueError, match="slot index"):
         scl.echo_slot(1, len(echo))

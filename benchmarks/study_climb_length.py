@@ -1,4 +1,4 @@
-"""How far fast's constrained climb from phase 1 is from its limit: the same slots with longer climbs.
+"""From phase 1's point on an echo slot: fast's SOCP climb run longer, the echo-scaled polish, and fast.
 
 Usage::
 
@@ -7,13 +7,14 @@ Usage::
 
 The slots are the echo slots of ``benchmarks/bench_beamforming.py --seed SEED`` (psi = 1,
 ``ul_qos="echo"``), numbered as in ``benchmarks/results/study_echo_prices.md`` (the same draws);
-the default three are those where the climb from phase 1's point, not a dark or priced start,
-gives fast's result.  For each slot, ``optimize_beamforming(..., "fast", fallback_iter=n)`` for
-every n of ``--steps`` (the first with fast's own ``socp_tol``, the longer ones with
-``--socp-tol``, so that they stop at the cap, not at a small gain), and the ratio of fast's
-default result to the longest climb's.  Every throughput is re-checked by
-``aisac_teach.evaluate`` (the result's own metrics).  ``tests/test_known_issues.py`` holds slot 9
-as a strict xfail.
+the default three are those where, before the echo-scaled polish, fast's result was the
+constrained climb from phase 1's point.  For each slot, from
+``feasibility.phase_one``'s point: the constrained QT ascent (``steps.ascend``, SOCP steps where a
+closed-form step breaks a constraint) for every n of ``--steps`` (n = 60 with fast's own
+``socp_tol``, the longer ones with ``--socp-tol``, so that they stop at the cap, not at a small
+gain); ``echo_polish.echo_polish`` from the same point; and ``optimize_beamforming(..., "fast")``.
+Every throughput is ``aisac_teach.evaluate``'s of the beams (an independent re-check), with the
+wall time of each.
 """
 
 from __future__ import annotations
@@ -30,10 +31,14 @@ from bench_beamforming import cpu_model, write_report  # noqa: E402
 from study_echo import echo_slots, scenario  # noqa: E402
 
 import aisac_teach as at  # noqa: E402
+from aisac_teach.beamforming import SlotProblem  # noqa: E402
+from aisac_teach.beamforming.echo_polish import echo_polish  # noqa: E402
+from aisac_teach.beamforming.feasibility import phase_one  # noqa: E402
+from aisac_teach.beamforming.steps import Log, ascend  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
-#: fast's default number of SOCP steps of the climb from phase 1 (``solve_fast(fallback_iter=...)``).
-FAST_STEPS = 60
+#: fast's default number of steps of its climb from phase 1, and their stopping gain (``solve_fast(fallback_iter=..., socp_tol=...)``).
+FAST_STEPS, FAST_SOCP_TOL = 60, 1e-5
 
 
 def echo_slot(seed: int, index: int) -> tuple:
@@ -45,16 +50,30 @@ def echo_slot(seed: int, index: int) -> tuple:
     return sc, q, slots[index]
 
 
-def climb_lengths(sc, q, steps, socp_tol: float) -> list[dict]:
-    """fast at each ``fallback_iter`` of ``steps``: throughput (None if infeasible) and wall time."""
-    rows = []
+def _throughput(sc, q, prob, x) -> float | None:
+    """``aisac_teach.evaluate``'s throughput (bit/s/Hz) of scaled beams x, None if they break a constraint."""
+    m = at.evaluate(sc, q, prob.to_beams(x), 1)
+    return float(m.throughput) if m.feasible else None
+
+
+def from_phase_one(sc, q, steps, socp_tol: float) -> dict:
+    """The climbs of n SOCP-capable steps (every n of ``steps``), the echo-scaled polish and fast, from phase 1's point."""
+    prob = SlotProblem.at(sc, q, 1)
+    x0, ok = phase_one(prob)
+    if not ok:
+        raise ValueError("phase 1 found no feasible point at this slot: nothing to climb from")
+    climbs = []
     for n in steps:
-        opts = {"fallback_iter": n} if n == FAST_STEPS else {"fallback_iter": n, "socp_tol": socp_tol}
         t0 = time.perf_counter()
-        res = at.optimize_beamforming(sc, q, 1, "fast", allow_infeasible=True, **opts)
-        rows.append({"steps": n, "throughput": float(res.metrics.throughput) if res.feasible else None,
-                     "wall_s": time.perf_counter() - t0})
-    return rows
+        y, _ = ascend(prob, x0, Log(), n, 1e-7, allow_socp=True, socp_tol=FAST_SOCP_TOL if n == FAST_STEPS else socp_tol)
+        climbs.append({"steps": n, "throughput": _throughput(sc, q, prob, y), "wall_s": time.perf_counter() - t0})
+    t0 = time.perf_counter()
+    y, hist = echo_polish(prob, x0)
+    polished = {"throughput": _throughput(sc, q, prob, y), "rounds": len(hist) - 1, "wall_s": time.perf_counter() - t0}
+    t0 = time.perf_counter()
+    res = at.optimize_beamforming(sc, q, 1, "fast", allow_infeasible=True)
+    fast = {"throughput": float(res.metrics.throughput) if res.feasible else None, "wall_s": time.perf_counter() - t0}
+    return {"phase_one": _throughput(sc, q, prob, x0), "climbs": climbs, "echo_polish": polished, "fast": fast}
 
 
 def main(argv=None) -> int:
@@ -73,26 +92,33 @@ def main(argv=None) -> int:
     record, table = [], []
     for i in slots:
         sc, q, s = echo_slot(args.seed, i)
-        rows = climb_lengths(sc, q, steps, args.socp_tol)
-        record.append({"slot": i, **s, "climbs": rows})
-        fast = next(r["throughput"] for r in rows if r["steps"] == FAST_STEPS)
-        longest = rows[-1]["throughput"]
+        out = from_phase_one(sc, q, steps, args.socp_tol)
+        record.append({"slot": i, **s, **out})
+        cells = [out["phase_one"]] + [r["throughput"] for r in out["climbs"]]
+        times = [None] + [r["wall_s"] for r in out["climbs"]]
+        cells += [out["echo_polish"]["throughput"], out["fast"]["throughput"]]
+        times += [out["echo_polish"]["wall_s"], out["fast"]["wall_s"]]
+        longest, fast = out["climbs"][-1]["throughput"], out["fast"]["throughput"]
         ratio = f"{fast / longest:.3f}" if fast and longest else "-"
-        cells = " | ".join("-" if r["throughput"] is None else f"{r['throughput']:.2f} ({r['wall_s']:.1f} s)" for r in rows)
-        table.append(f"| {i} | {s['altitude_m']:g} | ({s['cell'][0]}, {s['cell'][1]}) | {cells} | {ratio} |")
+        text = " | ".join("-" if v is None else (f"{v:.2f}" if t is None else f"{v:.2f} ({t:.1f} s)")
+                          for v, t in zip(cells, times))
+        table.append(f"| {i} | {s['altitude_m']:g} | ({s['cell'][0]}, {s['cell'][1]}) | {text} | {ratio} |")
     cmd = (f"python benchmarks/study_climb_length.py --seed {args.seed} --slots {args.slots} --steps {args.steps} "
            f"--socp-tol {args.socp_tol:g}")
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     lines = [
-        "# fast's climb from phase 1, run longer (psi = 1, `ul_qos=\"echo\"`, printed model)",
+        "# From phase 1's point on an echo slot: the SOCP climb run longer, the echo-scaled polish, fast "
+        "(psi = 1, `ul_qos=\"echo\"`, printed model)",
         "",
         f"`{cmd}` on {platform.machine()}, {cpu_model()}, {os.cpu_count()} CPUs, Python {platform.python_version()}, "
         f"aisac_teach {at.__version__}; {time.perf_counter() - t_all:.0f} s in all, load average (1 min) at the end "
-        f"{load:.1f}. Throughput (bit/s/Hz) of `optimize_beamforming(..., \"fast\", fallback_iter=n)` and its wall "
-        f"time; n = {FAST_STEPS} is fast as it is, the longer climbs with `socp_tol={args.socp_tol:g}`.",
+        f"{load:.1f}. Throughput (bit/s/Hz, by `aisac_teach.evaluate`) and wall time of: phase 1's point; the "
+        f"constrained QT ascent from it with n steps (n = {FAST_STEPS} with fast's `socp_tol`, the longer ones with "
+        f"`socp_tol={args.socp_tol:g}`); `echo_polish` from it; `optimize_beamforming(..., \"fast\")`.",
         "",
-        "| slot | altitude m | cell | " + " | ".join(f"n = {n}" for n in steps) + f" | fast / n = {steps[-1]} |",
-        "| --- | --- | --- | " + " | ".join("---" for _ in steps) + " | --- |",
+        "| slot | altitude m | cell | phase 1 | " + " | ".join(f"climb n = {n}" for n in steps)
+        + f" | echo polish | fast | fast / climb n = {steps[-1]} |",
+        "| --- | --- | --- | --- | " + " | ".join("---" for _ in steps) + " | --- | --- | --- |",
         *table,
     ]
     write_report(args.out, lines, {"command": cmd, "slots": record})

@@ -5,6 +5,7 @@ import pytest
 
 import aisac_teach as at
 from aisac_teach.beamforming.fast import solve_fast
+from aisac_teach.beamforming.echo_polish import _ScaledBeamModel, echo_metric
 from aisac_teach.beamforming.polish import _BeamModel, beam_polish
 
 from test_powers import beams_with_sensing, slot
@@ -19,14 +20,24 @@ def beam_model(request):
     return prob, x, _BeamModel(prob, x)
 
 
+@pytest.fixture(params=[("radar", "clean", False), ("radar", "echo", False), ("paper", "echo", False),
+                        ("radar", "echo", True), ("paper", "echo", True)])
+def any_beam_model(request):
+    """As ``beam_model``, and the same model in the echo-scaled coordinates of echo_polish.py (echo QoS only)."""
+    sensing_model, ul_qos, scaled = request.param
+    _, _, prob = slot(sensing_model=sensing_model, ul_qos=ul_qos)
+    x = beams_with_sensing(prob)
+    return prob, x, _ScaledBeamModel(prob, x, echo_metric(prob, x)) if scaled else _BeamModel(prob, x)
+
+
 def _model_order(prob, st):
     """``st``'s slacks in the model's constraint order: (P1b), (P1c) with the echo, (P1d), (P1a)."""
     ul = st.slack_ul if prob.echo_qos else []
     return np.concatenate([st.slack_dl, ul, [st.slack_budget], st.slack_sens])
 
 
-def test_objective_and_constraints_equal_the_slot_model(beam_model):
-    prob, x, model = beam_model
+def test_objective_and_constraints_equal_the_slot_model(any_beam_model):
+    prob, x, model = any_beam_model
     rng = np.random.default_rng(3)
     for _ in range(5):
         z = model.pack(x) * rng.uniform(0.5, 1.2) + 0.05 * rng.standard_normal(model.pack(x).size)
@@ -36,8 +47,8 @@ def test_objective_and_constraints_equal_the_slot_model(beam_model):
         np.testing.assert_allclose(cons, _model_order(prob, st), rtol=1e-7, atol=1e-10)
 
 
-def test_packing_projects_onto_the_channel_span_without_changing_any_sinr(beam_model):
-    prob, x, model = beam_model
+def test_packing_projects_onto_the_channel_span_without_changing_any_sinr(any_beam_model):
+    prob, x, model = any_beam_model
     y = model.unpack(model.pack(x))
     sx, sy = prob.state(x), prob.state(y)
     for part in ("slack_dl", "slack_ul"):
@@ -46,8 +57,8 @@ def test_packing_projects_onto_the_channel_span_without_changing_any_sinr(beam_m
     assert sy.power <= sx.power + 1e-12  # only the part no channel sees is dropped
 
 
-def test_gradients_match_central_differences(beam_model):
-    prob, x, model = beam_model
+def test_gradients_match_central_differences(any_beam_model):
+    prob, x, model = any_beam_model
     z = model.pack(x)
     _, g, _, jac = model.evaluate(z)
     rng = np.random.default_rng(4)
@@ -62,7 +73,10 @@ def test_gradients_match_central_differences(beam_model):
 
 def test_polish_is_feasible_and_higher_or_declines(beam_model):
     prob, _, _ = beam_model
-    x = solve_fast(prob, beam_rounds=0).x  # the point the polish gets inside fast
+    # the point the polish gets inside fast; without the echo QoS's own starts (dark=False), whose
+    # echo-scaled polish (echo_polish.py) already ends where this one would (72.4926 bit/s/Hz at the
+    # radar-model echo slot)
+    x = solve_fast(prob, beam_rounds=0, dark=False).x
     st = prob.state(x)
     out = beam_polish(prob, x)
     if prob.params.sensing_model == "radar":

@@ -21,11 +21,15 @@ def test_echo_slot_is_the_benchmark_draw_it_names():
         scl.echo_slot(1, len(echo))
 
 
-def test_a_longer_climb_never_ends_lower_and_the_report_is_written(tmp_path):
-    # slot 15 (h = 100 m): phase 1's climb decides fast's result; 60 and 61 steps keep it cheap
+def test_climbs_polish_and_fast_from_phase_one_and_the_report_is_written(tmp_path):
+    # slot 15 (h = 100 m): no dark or priced start is feasible there; 60 and 61 steps keep it cheap
     out = tmp_path / "climb.md"
     assert scl.main(["--slots", "15", "--steps", "60,61", "--out", str(out)]) == 0
     assert "| 15 | 100 | (4, 2) |" in out.read_text()
-    rows = json.loads(out.with_suffix(".json").read_text())["slots"][0]["climbs"]
-    assert [r["steps"] for r in rows] == [60, 61] and all(r["throughput"] is not None for r in rows)
-    assert rows[1]["throughput"] >= rows[0]["throughput"] * (1 - 1e-9)
+    row = json.loads(out.with_suffix(".json").read_text())["slots"][0]
+    climbs = row["climbs"]
+    assert [r["steps"] for r in climbs] == [60, 61] and all(r["throughput"] is not None for r in climbs)
+    assert climbs[1]["throughput"] >= climbs[0]["throughput"] * (1 - 1e-9) >= row["phase_one"] * (1 - 1e-9)
+    # fast polishes phase 1's point in echo-scaled coordinates too, and only keeps what gains
+    assert row["fast"]["throughput"] >= row["echo_polish"]["throughput"] * (1 - 1e-9)
+    assert row["echo_polish"]["throughput"] > climbs[1]["throughput"]

@@ -19,7 +19,10 @@ beam ``r_j`` along ``b_j`` carrying just the power its (P1a) needs (with the MVD
 sensing combiners; a few fixed-point rounds because the combiners see the clutter of
 the others), taken from the DL beams by a common scale.  Every candidate is then a
 start of the usual polish (:func:`aisac_teach.beamforming.steps.ascend`), and kept only
-if it meets every constraint.
+if it meets every constraint.  The best polished start, fast's best dual-search candidate and
+phase 1's point then go through the polish in echo-scaled coordinates
+(:mod:`aisac_teach.beamforming.echo_polish`), which moves along the echo QoS where the SOCP
+steps creep (:func:`echo_step`).
 """
 
 from __future__ import annotations
@@ -119,23 +122,38 @@ def dark_starts(prob: SlotProblem, rng, n_explore: int = 128, n_local: int = 12,
 
 
 def echo_step(prob: SlotProblem, rng, polish, best, any_blocked: bool):
-    """Step 4 of :func:`aisac_teach.beamforming.fast.solve_fast` with the echo QoS: the dark and priced starts.
+    """Step 4 of :func:`aisac_teach.beamforming.fast.solve_fast` with the echo QoS: the dark and priced starts, then the echo-scaled polish.
 
     ``polish(x) -> (x, history, blocked)`` is fast's ascent from a start; ``best`` is the best
     feasible dual-search candidate (None if none met every QoS) and ``any_blocked`` whether a
     constraint stopped one of their polishes.  Returns ``(point, objective, history,
-    need_fallback)``: the best polished start that meets every constraint (None, None, [] if
-    none does), and whether fast's phase 1 and constrained climbs must still run (they do
-    wherever no dual-search candidate met the QoS).
+    need_fallback)``: the best point found that meets every constraint (None, None, [] if none
+    does), and whether fast's phase 1 and constrained climbs must still run (always: under the
+    radar model their climbs, not these points, give fast's result at the echo slots of
+    ``tests/test_polish.py``, 159.9 and 78.9 bit/s/Hz against 147.2 and 68.1).
 
     Every start is polished, whether or not a dual-search candidate met the QoS and was left
     unblocked: at printed echo slot 18 of ``benchmarks/study_echo_prices.py`` the dual-search
-    candidates polish freely to 136.6 bit/s/Hz and a priced start reaches 141.5.
+    candidates polish freely to 136.6 bit/s/Hz and a priced start reaches 141.5.  Then the best
+    polished start, ``best`` and phase 1's point each start the SLSQP polish in echo-scaled
+    coordinates (:func:`aisac_teach.beamforming.echo_polish.echo_polish`), which moves along the
+    echo QoS where fast's SOCP climb from phase 1 crept (``benchmarks/results/echo_polish.md``).
     """
+    from .echo_polish import echo_polish
+    from .feasibility import phase_one
+
     found, found_obj, found_hist = None, None, []
     for x in dark_starts(prob, rng):
         x, hist, _ = polish(x)
         st = prob.state(x)
         if st.feasible and (found_obj is None or st.objective_nats > found_obj):
             found, found_obj, found_hist = x, st.objective_nats, hist
+    starts = [(x, h) for x, h in ((found, found_hist), (best, [])) if x is not None]
+    x0, ok = phase_one(prob)
+    if ok:
+        starts.append((x0, []))
+    for x, hist in starts:
+        y, more = echo_polish(prob, x)
+        if found_obj is None or more[-1] > found_obj:
+            found, found_obj, found_hist = y, more[-1], hist + more
     return found, found_obj, found_hist, True

@@ -23,7 +23,10 @@ The same problem as the paper's Alg. 4, computed differently:
   those sensing directions kept dark, by the same dual search on projected channels
   (:mod:`aisac_teach.beamforming.dark`), starts a polish of its own, and so do the best points of
   the echo QoS priced into the dual uplink (:mod:`aisac_teach.beamforming.priced`: finite prices
-  between lit and dark, per UE where one scale fails);
+  between lit and dark, per UE where one scale fails); the best of these, the best dual-search
+  candidate and phase 1's point are then polished by SLSQP in coordinates scaled by the echo
+  QoS's curvature (:mod:`aisac_teach.beamforming.echo_polish`), which follows the thin set the
+  echo QoS and (P1a) leave where the SOCP steps creep;
 * when no candidate meets every QoS (the DL-optimal beams under-sense with
   ``sensing_model='radar'``, or null the sensing directions to kill the echo with
   ``ul_qos='echo'``), phase 1 (:mod:`aisac_teach.beamforming.feasibility`) first tests
@@ -92,14 +95,21 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
        (directions under the DL floors, ``P_max / K`` each), when they meet every QoS, start a
        second constrained ascent (under the radar model it ends well above the ascent from
        phase 1 at some cells: ``tests/test_equal_power.py`` pins one).
-    4. With ``ul_qos="echo"`` (``dark=True``), :func:`aisac_teach.beamforming.dark.echo_step`: the
-       starts of :func:`aisac_teach.beamforming.dark.dark_starts` (the DL
-       optimum with chosen sensing directions kept dark, then the best 3 feasible points of the
-       priced dual search of :mod:`aisac_teach.beamforming.priced`) are polished too, and the best
-       feasible point of steps 2-4 goes on (the dark starts: at 3 of 8 echo slots of the benchmark
-       12-17 % above step 3 alone; the priced ones: ``benchmarks/results/study_echo_prices.md``).  When a dark start wins, the point without it is finished by steps
-       5 and 6 as well and returned if it ends higher, so ``dark=True`` never ends below
-       ``dark=False``.
+    4. With ``ul_qos="echo"`` (``dark=True``), before step 3,
+       :func:`aisac_teach.beamforming.dark.echo_step`: the starts of
+       :func:`aisac_teach.beamforming.dark.dark_starts` (the DL optimum with chosen sensing
+       directions kept dark, then the best 3 feasible points of the priced dual search of
+       :mod:`aisac_teach.beamforming.priced`) are polished too (the dark starts: at 3 of 8 echo
+       slots of the benchmark 12-17 % above step 3 alone; the priced ones:
+       ``benchmarks/results/study_echo_prices.md``); then the best of them, the best candidate of
+       step 2 and phase 1's point each start the echo-scaled polish
+       (:func:`aisac_teach.beamforming.echo_polish.echo_polish`: power steps and SLSQP on all beams),
+       and the best feasible point goes on.  Step 3 then runs only where none of them meets every
+       QoS (and says whether that is certified): at the slot of ``tests/test_echo_polish.py`` its SOCP
+       climb reached 68.03 bit/s/Hz in 60 steps and 78.90 in 1000, the echo-scaled polish 86.46
+       (``benchmarks/results/study_climb_length.md``, ``benchmarks/results/echo_polish.md``).  When
+       a point of step 4 wins, the best point of step 2 is finished by steps 5 and 6 as well and
+       returned if it ends higher.
 
     5. With psi = 1, up to ``power_rounds`` (3) rounds of the power step and the constrained
        ascent from the best point (:func:`_power_rounds`), each kept only if it gains.

@@ -19,8 +19,8 @@ beam ``r_j`` along ``b_j`` carrying just the power its (P1a) needs (with the MVD
 sensing combiners; a few fixed-point rounds because the combiners see the clutter of
 the others), taken from the DL beams by a common scale.  Every candidate is then a
 start of the usual polish (:func:`aisac_teach.beamforming.steps.ascend`), and kept only
-if it meets every constraint.  The best polished start, fast's best dual-search candidate and
-phase 1's point then go through the polish in echo-scaled coordinates
+if it meets every constraint.  The best polished start and phase 1's point then go through the
+polish in echo-scaled coordinates
 (:mod:`aisac_teach.beamforming.echo_polish`), which moves along the echo QoS where the SOCP
 steps creep (:func:`echo_step`).
 """
@@ -124,18 +124,19 @@ def dark_starts(prob: SlotProblem, rng, n_explore: int = 128, n_local: int = 12,
 def echo_step(prob: SlotProblem, rng, polish, best, any_blocked: bool):
     """Step 4 of :func:`aisac_teach.beamforming.fast.solve_fast` with the echo QoS: the dark and priced starts, then the echo-scaled polish.
 
-    ``polish(x) -> (x, history, blocked)`` is fast's ascent from a start; ``best`` is the best
-    feasible dual-search candidate (None if none met every QoS) and ``any_blocked`` whether a
-    constraint stopped one of their polishes.  Returns ``(point, objective, history,
-    need_fallback)``: the best point found that meets every constraint (None, None, [] if none
-    does), and whether fast's phase 1 and constrained climbs must still run (always: under the
-    radar model their climbs, not these points, give fast's result at the echo slots of
-    ``tests/test_polish.py``, 159.9 and 78.9 bit/s/Hz against 147.2 and 68.1).
+    ``polish(x) -> (x, history, blocked)`` is fast's ascent from a start.  ``best`` (the best
+    feasible dual-search candidate, None if none met every QoS) and ``any_blocked`` (whether a
+    constraint stopped one of their polishes) are what fast knows at this step; neither changes
+    what the step does (below).  Returns ``(point, objective, history, need_fallback)``: the best
+    point found that meets every constraint (None, None, [] if none does), and whether fast's
+    phase 1 and constrained climbs must still run: always, since under the radar model their
+    climbs, not these points, give fast's result at the echo slots of ``tests/test_polish.py``
+    (in a trial without them fast ended at 147.2 and 68.1 bit/s/Hz there, against 159.9 and 78.9).
 
     Every start is polished, whether or not a dual-search candidate met the QoS and was left
     unblocked: at printed echo slot 18 of ``benchmarks/study_echo_prices.py`` the dual-search
     candidates polish freely to 136.6 bit/s/Hz and a priced start reaches 141.5.  Then the best
-    polished start, ``best`` and phase 1's point each start the SLSQP polish in echo-scaled
+    polished start and phase 1's point each start the SLSQP polish in echo-scaled
     coordinates (:func:`aisac_teach.beamforming.echo_polish.echo_polish`), which moves along the
     echo QoS where fast's SOCP climb from phase 1 crept (``benchmarks/results/echo_polish.md``).
     """
@@ -148,7 +149,9 @@ def echo_step(prob: SlotProblem, rng, polish, best, any_blocked: bool):
         st = prob.state(x)
         if st.feasible and (found_obj is None or st.objective_nats > found_obj):
             found, found_obj, found_hist = x, st.objective_nats, hist
-    starts = [(x, h) for x, h in ((found, found_hist), (best, [])) if x is not None]
+    # fast's best dual-search candidate (``best``) is not among them: polished this way it ended
+    # highest at none of the 28 feasible printed echo slots of bench_beamforming.py --seed 1
+    starts = [(found, found_hist)] if found is not None else []
     x0, ok = phase_one(prob)
     if ok:
         starts.append((x0, []))

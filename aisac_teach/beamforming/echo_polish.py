@@ -129,7 +129,7 @@ def _slsqp_round(prob: SlotProblem, x: VectorBeams, st_x, max_iter: int, ftol: f
 
 
 @single_blas_thread
-def echo_polish(prob: SlotProblem, x: VectorBeams, rounds: int = 4, max_iter: int = 400, tol: float = 1e-5,
+def echo_polish(prob: SlotProblem, x: VectorBeams, rounds: int = 2, max_iter: int = 400, tol: float = 1e-5,
                 ftol: float = 1e-12, power: bool = True):
     """x polished by SLSQP on all beams in echo-scaled coordinates (psi = 1, ``ul_qos="echo"``): ``(beams, history)``.
 
@@ -141,7 +141,10 @@ def echo_polish(prob: SlotProblem, x: VectorBeams, rounds: int = 4, max_iter: in
     ``benchmarks/study_climb_length.py`` (0.1 % of P_max) SLSQP alone finds no feasible iterate
     above it in 400 iterations, and after the power step reaches 143.6 bit/s/Hz.  The rounds stop
     when one gains at most ``tol`` (relative; a round costs up to ``max_iter`` SLSQP iterations) or
-    finds no feasible iterate above its start.  ``history``: the objective (nats) at x and after
+    finds no feasible iterate above its start; from the starts of
+    :func:`aisac_teach.beamforming.dark.echo_step` on the 28 feasible printed echo slots of
+    ``benchmarks/bench_beamforming.py --seed 1``, 4 rounds instead of 2 gained at most 0.024 % for
+    1.4x the time, 1 round instead of 2 lost up to 5.9 %.  ``history``: the objective (nats) at x and after
     every kept step.  x must meet every constraint; the returned beams do too, and are x itself
     when nothing gains.
     """

@@ -23,8 +23,8 @@ The same problem as the paper's Alg. 4, computed differently:
   those sensing directions kept dark, by the same dual search on projected channels
   (:mod:`aisac_teach.beamforming.dark`), starts a polish of its own, and so do the best points of
   the echo QoS priced into the dual uplink (:mod:`aisac_teach.beamforming.priced`: finite prices
-  between lit and dark, per UE where one scale fails); the best of these, the best dual-search
-  candidate and phase 1's point are then polished by SLSQP in coordinates scaled by the echo
+  between lit and dark, per UE where one scale fails); the best of these and phase 1's point
+  are then polished by SLSQP in coordinates scaled by the echo
   QoS's curvature (:mod:`aisac_teach.beamforming.echo_polish`), which follows the thin set the
   echo QoS and (P1a) leave where the SOCP steps creep;
 * when no candidate meets every QoS (the DL-optimal beams under-sense with
@@ -101,8 +101,8 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
        directions kept dark, then the best 3 feasible points of the priced dual search of
        :mod:`aisac_teach.beamforming.priced`) are polished too (the dark starts: at 3 of 8 echo
        slots of the benchmark 12-17 % above step 3 alone; the priced ones:
-       ``benchmarks/results/study_echo_prices.md``); then the best of them, the best candidate of
-       step 2 and phase 1's point each start the echo-scaled polish
+       ``benchmarks/results/study_echo_prices.md``); then the best of them and phase 1's point
+       each start the echo-scaled polish
        (:func:`aisac_teach.beamforming.echo_polish.echo_polish`: power steps and SLSQP on all beams),
        and the best feasible point goes on.  Step 3 then runs only where none of them meets every
        QoS (and says whether that is certified): at the slot of ``tests/test_echo_polish.py`` its SOCP

@@ -8,6 +8,7 @@ import pytest
 import aisac_teach as at
 from aisac_teach import beamforming as bf
 from aisac_teach.beamforming import dark as dark_module
+from aisac_teach.beamforming import echo_polish as echo_polish_module
 from aisac_teach.beamforming import dual
 from aisac_teach.beamforming import SlotProblem
 
@@ -217,8 +218,11 @@ def test_the_default_climb_is_never_below_the_socp_climb_and_gains_where_the_pol
     prob = SlotProblem.at(sc, q, 1)
     vals = []
     # the climbs are what is tested: without the priced starts, which reach a higher basin (89.2) from
-    # either climb at the printed echo slot (the next test)
-    with mock.patch.object(dark_module, "dark_starts", functools.partial(dark_module.dark_starts, priced=False)):
+    # either climb at the printed echo slot (the next test), and without the echo-scaled polish of the
+    # echo QoS's starts and phase 1's point (echo_polish.py), which lifts "socp" there from 62.1 to 74.9
+    unpolished = lambda prob, x, **_: (x, [prob.state(x).objective_nats])  # noqa: E731
+    with mock.patch.object(dark_module, "dark_starts", functools.partial(dark_module.dark_starts, priced=False)), \
+            mock.patch.object(echo_polish_module, "echo_polish", unpolished):
         for constrained in ("socp", "both"):
             out = bf.fast.solve_fast(prob, constrained=constrained)
             m = at.evaluate(sc, q, prob.to_beams(out.x), 1)  # independent re-check

@@ -9,9 +9,9 @@ of the same order.  In the beams' own coordinates these constraints are 1e7 time
 along ``b_j`` than the DL rates along anything, so
 
 * the constrained QT ascent (SOCP steps with (P1a) linearised) moves a little at each step
-  along the thin shell the two constraints leave: at the strict xfail slot of
-  ``tests/test_known_issues.py`` 60 steps reach 47.15 nats, 300 reach 51.67, 1000 still rise
-  (``benchmarks/results/study_climb_length.md``);
+  along the thin shell the two constraints leave: at the slot of ``tests/test_echo_polish.py``
+  (printed echo slot 9 of ``benchmarks/study_climb_length.py``) 60 steps from phase 1's point
+  reach 68.03 bit/s/Hz, 1000 reach 78.90 and still rise;
 * SLSQP on those coordinates (:func:`aisac_teach.beamforming.polish.beam_polish`) leaves the
   feasible set and does not come back.
 
@@ -20,8 +20,8 @@ The change of variables ``x_n = M^{-1/2} y_n`` with ``M = I + sum_j kappa_j bh_j
 QoS along ``b_j``) gives every constraint a curvature of order one in y; the problem is the same
 (:class:`aisac_teach.beamforming.polish._BeamModel`'s exact objective, constraints and
 gradients, composed with the linear map), only SLSQP's steps and its quasi-Newton model see
-it well scaled.  At the xfail slot, from phase 1's point: 27.68 -> 59.92 nats in two rounds
-(0.3 s), against 54.69 for 1000 SOCP steps (35 s).
+it well scaled.  At that slot, from phase 1's point: 39.94 -> 86.45 bit/s/Hz in two rounds,
+in about a second, where the 1000 SOCP steps took 25 s (``benchmarks/results/study_climb_length.md``).
 
 A local method, like :func:`~aisac_teach.beamforming.polish.beam_polish`: each round keeps the
 best SLSQP iterate that :meth:`SlotProblem.state` finds feasible and higher; the closed-form
@@ -36,7 +36,7 @@ from .blas import single_blas_thread
 from .polish import _MARGIN, _BeamModel
 from .powers import power_step
 from .problem import SlotProblem, VectorBeams
-from .steps import _echo_weights, update_receivers
+from .steps import update_receivers
 
 __all__ = ["echo_metric", "echo_polish"]
 

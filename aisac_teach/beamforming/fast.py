@@ -104,12 +104,13 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
        ``benchmarks/results/study_echo_prices.md``); then the best of them and phase 1's point
        each start the echo-scaled polish
        (:func:`aisac_teach.beamforming.echo_polish.echo_polish`: power steps and SLSQP on all beams),
-       and the best feasible point goes on.  Step 3 then runs only where none of them meets every
-       QoS (and says whether that is certified): at the slot of ``tests/test_echo_polish.py`` its SOCP
-       climb reached 68.03 bit/s/Hz in 60 steps and 78.90 in 1000, the echo-scaled polish 86.46
-       (``benchmarks/results/study_climb_length.md``, ``benchmarks/results/echo_polish.md``).  When
-       a point of step 4 wins, the best point of step 2 is finished by steps 5 and 6 as well and
-       returned if it ends higher.
+       and the best feasible point goes on (at the slot of ``tests/test_echo_polish.py`` step 3's
+       SOCP climb reached 68.03 bit/s/Hz in 60 steps and 78.90 in 1000, the echo-scaled polish
+       86.45: ``benchmarks/results/study_climb_length.md``, ``benchmarks/results/echo_polish.md``).
+       Step 3 still runs wherever no candidate of step 2 meets every QoS: under the radar model its
+       climbs, not step 4's points, give fast's result at the echo slots of ``tests/test_polish.py``.
+       When a point of step 4 wins, the point without it is finished by steps 5 and 6 as well and
+       returned if it ends higher, so ``dark=True`` never ends below ``dark=False``.
 
     5. With psi = 1, up to ``power_rounds`` (3) rounds of the power step and the constrained
        ascent from the best point (:func:`_power_rounds`), each kept only if it gains.

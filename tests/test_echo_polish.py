@@ -23,15 +23,15 @@ def scaled_model(request):
     return prob, x, _ScaledBeamModel(prob, x, echo_metric(prob, x))
 
 
-def _xfail_slot():
-    """The printed-model echo slot where fast's SOCP climb from phase 1 crept (benchmarks/results/study_climb_length.md)."""
+def _creeping_slot():
+    """The printed-model echo slot (a strict xfail until echo_polish) where fast's SOCP climb from phase 1 crept (benchmarks/results/study_climb_length.md)."""
     sc = at.Scenario.paper(seed=6174, params=at.SystemParams.paper(altitude_m=350.0, ul_qos="echo"))
     q = sc.position_of(5, 18)
     return sc, q, at.beamforming.SlotProblem.at(sc, q, 1)
 
 
 def test_echo_metric_carries_the_largest_echo_curvature_along_each_location():
-    _, _, prob = _xfail_slot()
+    _, _, prob = _creeping_slot()
     x, _ = phase_one(prob)
     M = echo_metric(prob, x)
     assert np.allclose(M, M.conj().T) and np.linalg.eigvalsh(M).min() >= 1.0 - 1e-9
@@ -56,8 +56,8 @@ def test_the_scaled_coordinates_are_the_same_beams(scaled_model):
 
 
 def test_polish_from_phase_one_is_feasible_monotone_and_beyond_a_long_socp_climb():
-    """At the xfail slot phase 1's point climbs to 47.15 nats by 60 SOCP steps, 54.69 by 1000 (still rising)."""
-    sc, q, prob = _xfail_slot()
+    """At this slot phase 1's point climbs to 47.15 nats by 60 SOCP steps, 54.69 by 1000 (still rising)."""
+    sc, q, prob = _creeping_slot()
     x0, ok = phase_one(prob)
     assert ok
     y, hist = echo_polish(prob, x0)
@@ -71,7 +71,7 @@ def test_polish_from_phase_one_is_feasible_monotone_and_beyond_a_long_socp_climb
 
 def test_fast_is_within_2_percent_of_its_own_climb_run_longer_on_an_echo_slot():
     """Was a strict xfail of tests/test_known_issues.py: fast 68.03, its SOCP climb run to 1000 steps 78.90."""
-    sc, q, _ = _xfail_slot()
+    sc, q, _ = _creeping_slot()
     res = at.optimize_beamforming(sc, q, 1, method="fast")
     assert res.feasible and res.metrics.throughput >= 0.98 * 78.90
 

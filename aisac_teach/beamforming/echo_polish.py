@@ -130,10 +130,10 @@ def _slsqp_round(prob: SlotProblem, x: VectorBeams, st_x, max_iter: int, ftol: f
 
 @single_blas_thread
 def echo_polish(prob: SlotProblem, x: VectorBeams, rounds: int = 2, max_iter: int = 400, tol: float = 1e-5,
-                ftol: float = 1e-12, power: bool = True):
+                ftol: float = 1e-12):
     """x polished by SLSQP on all beams in echo-scaled coordinates (psi = 1, ``ul_qos="echo"``): ``(beams, history)``.
 
-    Up to ``rounds`` rounds, each: with ``power``, the power step
+    Up to ``rounds`` rounds, each: the power step
     (:func:`aisac_teach.beamforming.powers.power_step`: the best K + J beam powers for x's directions,
     kept where it gains); an SLSQP run of at most ``max_iter`` iterations (V and U fixed, the metric
     of :func:`echo_metric` at the round's combiners); the closed-form receivers.  The power step
@@ -155,21 +155,20 @@ def echo_polish(prob: SlotProblem, x: VectorBeams, rounds: int = 2, max_iter: in
         raise ValueError("echo_polish: the start must meet every constraint (prob.state(x).feasible)")
     hist = [st.objective_nats]
     for _ in range(rounds):
-        if power:
-            p = power_step(prob, x)
-            if p is not None:
-                p = update_receivers(prob, p)
-                st_p = prob.state(p)
-                if st_p.feasible and st_p.objective_nats > st.objective_nats:
-                    x, st = p, st_p
-                    hist.append(st.objective_nats)
+        p = power_step(prob, x)
+        if p is not None:
+            p = update_receivers(prob, p)
+            st_p = prob.state(p)
+            if st_p.feasible and st_p.objective_nats > st.objective_nats:
+                x, st = p, st_p
+                hist.append(st.objective_nats)
         y = _slsqp_round(prob, x, st, max_iter, ftol)
         if y is None:
             break
-        z = update_receivers(prob, y)
+        z, st_y = update_receivers(prob, y), prob.state(y)
         st_z = prob.state(z)
-        if not st_z.feasible or st_z.objective_nats < prob.state(y).objective_nats:
-            z, st_z = y, prob.state(y)  # the receivers never lower a UE's SINR; kept for safety
+        if not st_z.feasible or st_z.objective_nats < st_y.objective_nats:
+            z, st_z = y, st_y  # the receivers never lower a UE's SINR; kept for safety
         small = st_z.objective_nats - st.objective_nats <= tol * max(abs(st.objective_nats), 1.0)
         x, st = z, st_z
         hist.append(st.objective_nats)

@@ -1,10 +1,13 @@
 """Dark-direction starts for ul_qos="echo" (beamforming/dark.py): what they promise, and what they add to fast."""
 
+from unittest import mock
+
 import numpy as np
 import pytest
 
 import aisac_teach as at
 from aisac_teach.beamforming import SlotProblem
+from aisac_teach.beamforming import dark as dark_module
 from aisac_teach.beamforming.dark import _null_projector, dark_sets, dark_starts
 from aisac_teach.beamforming.fast import solve_fast
 
@@ -66,3 +69,24 @@ def test_fast_with_dark_starts_is_never_worse_and_evaluate_agrees(altitude_m, se
     assert np.all(m.sinr_ul_echo >= sc.params.sinr_ul_min * (1 - 1e-6))
     assert np.all(m.sinr_sens >= sc.params.sinr_sens_min * (1 - 1e-6))
     assert m.throughput == pytest.approx(res.throughput, rel=1e-6)
+
+
+def test_step_3_still_runs_where_the_echo_qos_binds_and_there_it_can_win():
+    """Printed alpha, h = 60 m, UE seed 5056, cell (2, 16) (bench_beamforming.py --seed 2, slot 25).
+
+    The echo QoS binds at echo_step's point (a UE 2.4e-5 above its floor), and yet fast's SOCP
+    climb from phase 1 ends 3 % above it: skipping step 3 where the echo QoS binds lost this.
+    """
+    _, _, prob = _slot(60.0, 5056, (2, 16))
+    echo_step, seen = dark_module.echo_step, []
+
+    def spy(*args):
+        seen.append(echo_step(*args))
+        return seen[-1]
+
+    with mock.patch.object(dark_module, "echo_step", spy):
+        res = solve_fast(prob)
+    point, obj, _, need_fallback = seen[0]
+    assert prob.state(point).slack_ul.min() <= 1e-2 and need_fallback
+    assert "no dual-search candidate met every QoS: phase 1 and the constrained ascent" in res.log.notes
+    assert prob.state(res.x).feasible and prob.state(res.x).objective_nats >= 1.02 * obj

@@ -127,20 +127,18 @@ def echo_step(prob: SlotProblem, rng, polish, best, any_blocked: bool):
     ``polish(x) -> (x, history, blocked)`` is fast's ascent from a start.  ``best`` (the best
     feasible dual-search candidate, None if none met every QoS) and ``any_blocked`` (whether a
     constraint stopped one of their polishes) are what fast knows at this step; neither changes
-    what the step does (below).  Returns ``(point,
-    objective, history, need_fallback)``: the best point found that meets every constraint (None,
-    None, [] if none does), and whether fast's phase 1 and constrained climbs (its step 3) must
-    still run where no dual-search candidate met every QoS:
-
-    * not where the echo QoS binds at that point (some UE's echo SINR within
-      ``_ECHO_BINDING_SLACK``, 1 %, of its floor).  There the climbs creep along the echo QoS
-      (:mod:`aisac_teach.beamforming.echo_polish`), and over the 56 feasible printed echo slots of
-      ``benchmarks/bench_beamforming.py --psi 1`` with ``--seed 1`` and ``--seed 2`` fast ended at the same
-      throughput, to the last digit, without them, in about two thirds of the time
-      (``benchmarks/results/echo_binding.md``);
-    * everywhere else, as where the echo QoS is slack under the radar model: there the climbs, not
-      these points, give fast's result at the echo slots of ``tests/test_polish.py`` (in a trial
-      without them fast ended at 147.2 and 68.1 bit/s/Hz there, against 159.9 and 78.9).
+    what the step does (below).  Returns ``(point, objective, history, need_fallback)``: the best
+    point found that meets every constraint (None, None, [] if none does), and whether fast's
+    phase 1 and constrained climbs must still run: always, since under the radar model their
+    climbs, not these points, give fast's result at the echo slots of ``tests/test_polish.py``
+    (in a trial without them fast ended at 147.2 and 68.1 bit/s/Hz there, against 159.9 and 78.9).
+    Nor can they go where the echo QoS binds at the point found here (some echo SINR within 1 % of
+    its floor), though there they crept: skipping them there (commit 29d0d27) kept fast's
+    throughput to the last digit at all 28 feasible printed echo slots of
+    ``bench_beamforming.py --psi 1 --seed 1`` for 0.77x the time, but lost at 3 of 27 with
+    ``--seed 2``, down to 0.970 (``benchmarks/results/echo_binding*.md``): there the SOCP climb from
+    phase 1's point (started at the dual search's beams) reaches a basin this step does not, and
+    ``tests/test_dark.py`` pins one such slot.
 
     Every start is polished, whether or not a dual-search candidate met the QoS and was left
     unblocked: at printed echo slot 18 of ``benchmarks/study_echo_prices.py`` the dual-search
@@ -168,9 +166,4 @@ def echo_step(prob: SlotProblem, rng, polish, best, any_blocked: bool):
         y, more = echo_polish(prob, x)
         if found_obj is None or more[-1] > found_obj:
             found, found_obj, found_hist = y, more[-1], hist + more
-    binding = found is not None and float(prob.state(found).slack_ul.min()) <= _ECHO_BINDING_SLACK
-    return found, found_obj, found_hist, not binding
-
-
-#: The relative slack ``SINR_echo / floor - 1`` under which :func:`echo_step` takes the echo QoS as binding.
-_ECHO_BINDING_SLACK = 1e-2
+    return found, found_obj, found_hist, True

@@ -107,14 +107,10 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
        and the best feasible point goes on (at the slot of ``tests/test_echo_polish.py`` step 3's
        SOCP climb reached 68.03 bit/s/Hz in 60 steps and 78.90 in 1000, the echo-scaled polish
        86.45: ``benchmarks/results/study_climb_length.md``, ``benchmarks/results/echo_polish.md``).
-       Step 3 still runs wherever no candidate of step 2 meets every QoS, unless the echo QoS binds
-       at step 4's best point: there step 3's climbs creep along it and never gave fast's result
-       on the benchmark's printed echo slots (``benchmarks/results/echo_binding.md``); under the
-       radar model, where the echo QoS is slack, its climbs, not step 4's points, give fast's
-       result at the echo slots of ``tests/test_polish.py``.  When a point of step 4 wins, the
-       point without it is finished by steps 5 and 6 as well and returned if it ends higher, so
-       wherever step 3 runs ``dark=True`` never ends below ``dark=False`` (where the echo QoS binds
-       it did not either, on those slots: ``tests/test_dark.py`` checks it at its own).
+       Step 3 still runs wherever no candidate of step 2 meets every QoS: under the radar model its
+       climbs, not step 4's points, give fast's result at the echo slots of ``tests/test_polish.py``.
+       When a point of step 4 wins, the point without it is finished by steps 5 and 6 as well and
+       returned if it ends higher, so ``dark=True`` never ends below ``dark=False``.
 
     5. With psi = 1, up to ``power_rounds`` (3) rounds of the power step and the constrained
        ascent from the best point (:func:`_power_rounds`), each kept only if it gains.

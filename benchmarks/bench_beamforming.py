@@ -3,22 +3,25 @@
 Usage::
 
     python benchmarks/bench_beamforming.py [--slots 60] [--seed 0] [--psi 0,1] [--paper-slots 6]
-        [--baseline-rev 82cff4f | --main DIR] [--out benchmarks/results/beamforming.md]
+        [--baseline-rev 82cff4f | --main DIR] [--ul-qos both|clean|echo] [--repeats 1]
+        [--out benchmarks/results/beamforming.md]
 
 The slots are random but fixed by ``--seed``: altitudes 60-350 m, UE drops
-(``Scenario.paper(seed=...)``), cells, both ``ul_qos`` readings and both
+(``Scenario.paper(seed=...)``), cells, both ``ul_qos`` readings (``--ul-qos`` keeps one) and both
 readings of the communication thresholds (calibrated, and 0.3 dB as printed).
-For every slot and psi this checkout's ``optimize_beamforming(..., "fast")``
-runs in this process; the baseline (``--main DIR``, another checkout of the
-package, or by default the commit ``--baseline-rev``, checked out by ``git worktree`` into a
-temporary folder: 82cff4f is the fast method before the batched search) runs the same slots in a subprocess with ``PYTHONPATH=<main>`` during
-the same run, so both see the same machine load; ``"paper"`` runs on the first
-``--paper-slots`` slots.  Reported: median wall and CPU (process) time per slot,
-the ratios of median wall times, median throughput and feasible share, and
-slot by slot the throughput of this fast against main's (how many lower than
-main's by more than 1e-6 relative, the worst ratio).  The first call of each
-method is not timed (imports, cvxpy compilation).  Speed is measured here,
-never asserted in tests; on a loaded machine wall time exceeds CPU time.
+This checkout's ``optimize_beamforming(..., "fast")`` and the baseline's (``--main DIR``,
+another checkout of the package, or by default the commit ``--baseline-rev``, checked out by
+``git worktree`` into a temporary folder: 82cff4f is the fast method before the batched
+search) each run in a process of their own (``PYTHONPATH=<checkout>``), and every slot runs on
+one and then on the other, ``--repeats`` times with the order reversed each time, a slot's time
+being the least of its repeats: the two times of a slot are taken seconds apart, so a drift of
+this shared machine's speed (2x within one run, seen here) moves both.  ``"paper"`` runs on the
+first ``--paper-slots`` slots, in this process.  Reported: median wall and CPU (process) time per
+slot, the ratios of median wall times, median throughput and feasible share, and slot by slot
+the throughput of this fast against main's (how many lower than main's by more than 1e-6
+relative, the worst ratio).  The first call of each method in each process is not timed
+(imports, cvxpy compilation).  Speed is measured here, never asserted in tests; on a loaded
+machine wall time exceeds CPU time.
 """
 
 from __future__ import annotations
@@ -54,22 +57,35 @@ def make(s):
 def run(slots, psi, method, options=None):
     sc, q = make(slots[0])
     at.optimize_beamforming(sc, q, psi, method, allow_infeasible=True, **(options or {}))  # warm-up, untimed
-    out = []
-    for s in slots:
-        sc, q = make(s)
-        t0, c0 = time.perf_counter(), time.process_time()
-        try:
-            res = at.optimize_beamforming(sc, q, psi, method, allow_infeasible=True, **(options or {}))
-            thr, feas = float(res.throughput), bool(res.feasible)
-        except at.InfeasibleError:
-            thr, feas = float("nan"), False
-        out.append({"wall_s": time.perf_counter() - t0, "cpu_s": time.process_time() - c0,
-                    "throughput": thr, "feasible": feas})
-    return out
+    return [run_one(s, psi, method, options) for s in slots]
+
+def serve():
+    """One JSON job per line on stdin ({"slot", "psi", "method", "warm"}), one JSON result line back."""
+    for line in sys.stdin:
+        job = json.loads(line)
+        if job.get("warm"):
+            sc, q = make(job["slot"])
+            at.optimize_beamforming(sc, q, job["psi"], job["method"], allow_infeasible=True)  # untimed
+            print(json.dumps({}), flush=True)
+            continue
+        print(json.dumps(run_one(job["slot"], job["psi"], job["method"])), flush=True)
+
+def run_one(s, psi, method, options=None):
+    sc, q = make(s)
+    t0, c0 = time.perf_counter(), time.process_time()
+    try:
+        res = at.optimize_beamforming(sc, q, psi, method, allow_infeasible=True, **(options or {}))
+        thr, feas = float(res.throughput), bool(res.feasible)
+    except at.InfeasibleError:
+        thr, feas = float("nan"), False
+    return {"wall_s": time.perf_counter() - t0, "cpu_s": time.process_time() - c0, "throughput": thr, "feasible": feas}
 
 if __name__ == "__main__":
-    job = json.load(sys.stdin)
-    json.dump(run(job["slots"], job["psi"], job["method"]), sys.stdout)
+    if "--serve" in sys.argv:
+        serve()
+    else:
+        job = json.load(sys.stdin)
+        json.dump(run(job["slots"], job["psi"], job["method"]), sys.stdout)
 '''
 
 
@@ -104,11 +120,53 @@ def run_here(slots, psi, method, options=None):
     return ns["run"](slots, psi, method, options)
 
 
-def run_main(main_root: str, slots, psi, method="fast"):
-    env = {**os.environ, "PYTHONPATH": main_root, "MPLBACKEND": "Agg"}
-    proc = subprocess.run([sys.executable, "-c", WORKER], input=json.dumps({"slots": slots, "psi": psi, "method": method}),
-                          capture_output=True, text=True, env=env, cwd=main_root, check=True)
-    return json.loads(proc.stdout)
+class Worker:
+    """A process of ``WORKER --serve`` on the package at ``root``: ``run(slot, psi, method)`` times one slot there."""
+
+    def __init__(self, root: str):
+        env = {**os.environ, "PYTHONPATH": str(root), "MPLBACKEND": "Agg"}
+        self.proc = subprocess.Popen([sys.executable, "-c", WORKER, "--serve"], stdin=subprocess.PIPE,
+                                     stdout=subprocess.PIPE, text=True, env=env, cwd=str(root))
+        self.warm = set()
+
+    def run(self, slot, psi, method="fast"):
+        if (psi, method) not in self.warm:  # the first call of each method is untimed (imports, compilation)
+            self._ask({"slot": slot, "psi": psi, "method": method, "warm": True})
+            self.warm.add((psi, method))
+        return self._ask({"slot": slot, "psi": psi, "method": method})
+
+    def _ask(self, job):
+        self.proc.stdin.write(json.dumps(job) + "\n")
+        self.proc.stdin.flush()
+        line = self.proc.stdout.readline()
+        if not line:
+            raise RuntimeError(f"benchmark worker exited with {self.proc.wait()}")
+        return json.loads(line)
+
+    def close(self):
+        self.proc.stdin.close()
+        self.proc.wait()
+
+
+def run_paired(workers: dict, slots, psi, repeats: int = 1) -> dict:
+    """Every slot on every worker in turn, ``repeats`` times (the order reversed each time): rows per worker.
+
+    A slot's timings on the two checkouts are taken seconds apart, so a drift of the machine's
+    speed (seen here: 2x within one run) moves both; a row keeps the least wall and CPU time of
+    its repeats and the throughput of the first (the method is deterministic).
+    """
+    names = list(workers)
+    rows = {n: [] for n in names}
+    for s in slots:
+        got = {n: [] for n in names}
+        for r in range(repeats):
+            for n in (names if r % 2 == 0 else names[::-1]):
+                got[n].append(workers[n].run(s, psi))
+        for n in names:
+            first = got[n][0]
+            rows[n].append({**first, "wall_s": min(g["wall_s"] for g in got[n]),
+                            "cpu_s": min(g["cpu_s"] for g in got[n])})
+    return rows
 
 
 def summary(rows):
@@ -173,37 +231,48 @@ def main(argv=None) -> int:
     ap.add_argument("--main", default=None, help="checkout whose aisac_teach is the baseline")
     ap.add_argument("--baseline-rev", default="82cff4f",
                     help="commit checked out as the baseline when --main is not given (default: before the batched search)")
+    ap.add_argument("--ul-qos", default="both", choices=("both", "clean", "echo"),
+                    help="keep only the slots with this reading of (P1c) (default both)")
+    ap.add_argument("--repeats", type=int, default=1,
+                    help="runs of each slot on each checkout, in turn; a slot's time is the least (default 1)")
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "beamforming.md"))
     args = ap.parse_args(argv)
+    if args.repeats < 1:
+        ap.error(f"--repeats must be a positive integer, got {args.repeats}")
     args.main, baseline, flag = baseline_of(args.main, args.baseline_rev)
     sys.path.insert(0, str(ROOT))
     import aisac_teach as at
 
     slots = make_slots(args.slots, args.seed)
+    if args.ul_qos != "both":
+        slots = [s for s in slots if s["ul_qos"] == args.ul_qos]
+    extra = (f" --ul-qos {args.ul_qos}" if args.ul_qos != "both" else "") + \
+        (f" --repeats {args.repeats}" if args.repeats > 1 else "")
     load0 = os.getloadavg()[0]
     lines = [
         "# Beamforming benchmark",
         "",
         f"`python benchmarks/bench_beamforming.py --slots {args.slots} --seed {args.seed} --psi {args.psi} "
-        f"--paper-slots {args.paper_slots}{flag}` on {platform.machine()}, {os.cpu_count()} CPUs, Python "
-        f"{platform.python_version()}, aisac_teach {at.__version__}; baseline {baseline} in a subprocess "
-        f"during the same run. Slots: altitudes {', '.join(f'{a:.0f}' for a in ALTITUDES_M)} m, random UE drops "
-        "and cells, both `ul_qos`, calibrated and printed (0.3 dB) thresholds.",
+        f"--paper-slots {args.paper_slots}{flag}{extra}` on {platform.machine()}, {cpu_model()}, {os.cpu_count()} "
+        f"CPUs, Python {platform.python_version()}, aisac_teach {at.__version__}; this checkout and the baseline "
+        f"{baseline} each in a process of its own, every slot on one and then the other (each of "
+        f"{args.repeats} repeats in turn, the order reversed each time; a slot's time is the least). Slots: "
+        f"altitudes {', '.join(f'{a:.0f}' for a in ALTITUDES_M)} m, random UE drops and cells, "
+        f"{'both `ul_qos`' if args.ul_qos == 'both' else f'`ul_qos={args.ul_qos}` only'}, calibrated and printed "
+        "(0.3 dB) thresholds.",
         "",
         "| psi | method | slots | median wall ms/slot | median CPU ms/slot | max wall s | median throughput | feasible |",
         "| --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     notes, record = [], {"slots": slots, "rows": {}}
+    workers = {"fast": Worker(ROOT), "main fast": Worker(args.main)}
     for psi in [int(p) for p in args.psi.split(",")]:
-        res = {
-            "fast": run_here(slots, psi, "fast"),
-            "main fast": run_main(args.main, slots, psi),
-        }
+        res = run_paired(workers, slots, psi, args.repeats)
         if args.paper_slots:
             res["paper"] = run_here(slots[: args.paper_slots], psi, "paper")
         for name, rows in res.items():
             groups = [("", rows)]
-            if name != "paper" and psi:  # the two readings of (P1c) cost very differently with psi = 1
+            if name != "paper" and psi and args.ul_qos == "both":  # the two readings of (P1c) cost very differently
                 groups += [(f", ul_qos={q}", [r for r, sl in zip(rows, slots) if sl["ul_qos"] == q])
                            for q in ("clean", "echo")]
             for tag, grp in groups:
@@ -216,8 +285,10 @@ def main(argv=None) -> int:
                 print(lines[-1], flush=True)
         cmp_main = compare(res["fast"], res["main fast"])
         sf, sm = summary(res["fast"]), summary(res["main fast"])
-        note = (f"psi = {psi}: main fast / fast median wall time = {sm['median_wall_s'] / sf['median_wall_s']:.1f}x "
-                f"(CPU {sm['median_cpu_s'] / sf['median_cpu_s']:.1f}x); slot by slot vs main fast on "
+        paired = statistics.median(b["cpu_s"] / a["cpu_s"] for a, b in zip(res["fast"], res["main fast"]))
+        note = (f"psi = {psi}: main fast / fast median wall time = {sm['median_wall_s'] / sf['median_wall_s']:.2f}x "
+                f"(CPU {sm['median_cpu_s'] / sf['median_cpu_s']:.2f}x; slot by slot, the median CPU ratio "
+                f"{paired:.3f}); slot by slot vs main fast on "
                 f"{cmp_main['slots']} slots: {cmp_main['lower']} lower, {cmp_main['higher']} higher, throughput "
                 f"ratio {cmp_main['min_ratio']:.6f} to {cmp_main['max_ratio']:.6f}, "
                 f"{cmp_main['lost_feasibility']} lost feasibility")
@@ -232,6 +303,8 @@ def main(argv=None) -> int:
         notes.append(note)
         print(note, flush=True)
         record["rows"][str(psi)] = res
+    for w in workers.values():
+        w.close()
     lines += ["", *[f"- {n}" for n in notes], "",
               f"Load average (1 min) at start / end: {load0:.1f} / {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs; "
               "wall times above CPU times mean the machine was shared. The first call of each method is untimed.",

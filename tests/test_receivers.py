@@ -61,3 +61,48 @@ def test_ul_combiner_psi1_beats_random_and_endpoint_combiners():
     for _ in range(20):
         v = rng.normal(size=(p.K, p.Q)) + 1j * rng.normal(size=(p.K, p.Q))
         assert np.all(best >= rates(v) - 1e-9)
+
+
+@pytest.mark.parametrize("dark", [False, True])
+def test_echo_factor_reproduces_the_echo_covariance(dark):
+    """F F^H = sum_j G_j S G_j^H, also with a sensing direction carrying no power (a zero column)."""
+    sc, q, bm = _setup(4)
+    p, ch = sc.params, at.channels(sc, q)
+    S = bm.W.sum(axis=0) + bm.R.sum(axis=0)
+    if dark:
+        P = np.eye(p.Q) - np.outer(ch.b[0], ch.b[0].conj()) / np.vdot(ch.b[0], ch.b[0]).real
+        S = P @ S @ P
+    F = receivers.echo_factor(ch, S)
+    E = receivers.echo_covariance(ch, S)
+    assert F.shape == (p.Q, p.J)
+    np.testing.assert_allclose(F @ F.conj().T, E, rtol=0, atol=1e-12 * np.abs(E).max())
+    if dark:
+        assert np.linalg.norm(F[:, 0]) <= 1e-6 * np.linalg.norm(F)  # sqrt of a rounding residue
+
+
+def test_pareto_basis_carries_every_combiner_of_the_front():
+    """v(lam) ~ (B_clean + lam E)^{-1} h_k from the J + 1 directions equals the direct solve, for every lam."""
+    sc, q, bm = _setup(5)
+    p, ch = sc.params, at.channels(sc, q)
+    S = bm.W.sum(axis=0) + bm.R.sum(axis=0)
+    B_clean, B_echo = receivers.ul_interference_covariances(p, ch, S, 1)
+    F = receivers.echo_factor(ch, S)
+    L, e, mu, c, h_perp = receivers._pareto_basis(B_clean, F, ch.h)
+    assert mu.shape == (p.K, p.J + 1) and np.all(mu[:, -1] == 1.0) and np.all(mu >= 1.0)
+    for k in range(p.K):
+        np.testing.assert_allclose(e[k].conj().T @ e[k], np.eye(p.J), atol=1e-12)  # orthonormal
+        assert np.abs(e[k].conj().T @ h_perp[k]).max() <= 1e-9 * np.linalg.norm(h_perp[k])  # off their span
+        for lam in (0.0, 0.01, 0.5, 1.0):
+            direct = np.linalg.solve(B_clean[k] + lam * (B_echo[k] - B_clean[k]), ch.h[k])
+            d = 1.0 / (1.0 + lam * (mu[k, :-1] - 1.0))
+            v = np.linalg.solve(L[k].conj().T, e[k] @ (d * c[k]) + h_perp[k])
+            # the echo is up to 1e8 times the UL signal, so v is ill-conditioned: the two agree to ~1e-6
+            # and their SINRs (the echo term as sum_j |F_j^H v|^2, not v^H B_echo v, which cancels)
+            # to ~1e-8 (against a 50-digit solve: 1.6e-8 for this basis, 3.1e-8 for the direct solve)
+            for echo in (False, True):
+                def sinr(x):
+                    den = np.vdot(x, B_clean[k] @ x).real + (np.sum(np.abs(F.conj().T @ x) ** 2) if echo else 0.0)
+                    return np.abs(np.vdot(x, ch.h[k])) ** 2 / den
+
+                assert sinr(v) == pytest.approx(sinr(direct), rel=1e-7)
+            np.testing.assert_allclose(v, direct, rtol=1e-5, atol=1e-5 * np.abs(direct).max())

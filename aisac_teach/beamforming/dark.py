@@ -121,13 +121,10 @@ def dark_starts(prob: SlotProblem, rng, n_explore: int = 128, n_local: int = 12,
     return starts
 
 
-def echo_step(prob: SlotProblem, rng, polish, best, any_blocked: bool):
+def echo_step(prob: SlotProblem, rng, polish):
     """Step 4 of :func:`aisac_teach.beamforming.fast.solve_fast` with the echo QoS: the dark and priced starts, then the echo-scaled polish.
 
-    ``polish(x) -> (x, history, blocked)`` is fast's ascent from a start.  ``best`` (the best
-    feasible dual-search candidate, None if none met every QoS) and ``any_blocked`` (whether a
-    constraint stopped one of their polishes) are what fast knows at this step; neither changes
-    what the step does (below).  Returns ``(point, objective, history, need_fallback)``: the best
+    ``polish(x) -> (x, history, blocked)`` is fast's ascent from a start.  Returns ``(point, objective, history, need_fallback)``: the best
     point found that meets every constraint (None, None, [] if none does), and whether fast's
     phase 1 and constrained climbs must still run: always, since under the radar model their
     climbs, not these points, give fast's result at the echo slots of ``tests/test_polish.py``

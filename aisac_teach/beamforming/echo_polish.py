@@ -33,7 +33,7 @@ from __future__ import annotations
 import numpy as np
 
 from .blas import single_blas_thread
-from .polish import _MARGIN, _BeamModel
+from .polish import _BeamModel, beam_polish
 from .powers import power_step
 from .problem import SlotProblem, VectorBeams
 from .steps import update_receivers
@@ -99,33 +99,14 @@ class _ScaledBeamModel(_BeamModel):
 
 
 def _slsqp_round(prob: SlotProblem, x: VectorBeams, st_x, max_iter: int, ftol: float):
-    """One SLSQP run in the echo-scaled coordinates of x's combiners: the best feasible iterate above x, or None."""
-    from scipy.optimize import minimize
+    """One SLSQP run in the echo-scaled coordinates of x's combiners: the best feasible iterate above x, or None.
 
-    model = _ScaledBeamModel(prob, x, echo_metric(prob, x))
-    scale = max(abs(st_x.objective_nats), 1.0)
-    best = [st_x.objective_nats, None]
-    memo = {}
-
-    def ev(z):
-        key = z.tobytes()
-        if key not in memo:
-            memo.clear()
-            memo[key] = model.evaluate(z)
-        return memo[key]
-
-    def keep(z):  # SLSQP's iterates may leave the feasible set: keep the best one inside it
-        y = model.unpack(z)
-        st = prob.state(y)
-        if st.feasible and st.objective_nats > best[0]:
-            best[:] = [st.objective_nats, y]
-
-    res = minimize(lambda z: (-ev(z)[0] / scale, -ev(z)[1] / scale), model.pack(x), jac=True, method="SLSQP",
-                   callback=keep, constraints=[{"type": "ineq", "fun": lambda z: ev(z)[2] - _MARGIN,
-                                                "jac": lambda z: ev(z)[3]}],
-                   options={"maxiter": max_iter, "ftol": ftol})
-    keep(res.x)
-    return best[1]
+    :func:`aisac_teach.beamforming.polish.beam_polish` in those coordinates, with no patience
+    (each round runs its ``max_iter`` iterations) and any gain kept.
+    """
+    out = beam_polish(prob, x, max_iter=max_iter, tol=0.0, ftol=ftol, state=st_x, patience=max_iter + 1,
+                      model=_ScaledBeamModel(prob, x, echo_metric(prob, x)))
+    return None if out is None else out[0]
 
 
 @single_blas_thread

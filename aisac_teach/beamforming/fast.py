@@ -157,7 +157,6 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
     found = search_dual(prob, rng, n_explore, n_local, warm_start=warm_start, flip_iter=15 if prob.psi else 8)
     best, best_obj, best_hist, seen, dual_powers = None, None, [], [], None
     alternates = []  # constrained="both": the polished climbs of step 3, compared at the end
-    any_blocked = False
 
     def polish(x):
         return polish_start(prob, x, log, constrained=constrained, polish_iter=polish_iter,
@@ -171,8 +170,7 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
             break
         x = base.copy()
         x.w, x.r = w, np.zeros_like(base.r)
-        x, hist, blocked = polish(update_receivers(prob, x))
-        any_blocked |= blocked
+        x, hist, _ = polish(update_receivers(prob, x))
         ok, obj = _better(prob, x, best_obj)
         if ok:
             best, best_obj, best_hist, dual_powers = x, obj, hist, _simplex(t_dual)
@@ -183,7 +181,7 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
         # change there keeps the keys of every result with the clean UL QoS
         from .dark import echo_step
 
-        dark_best, dark_obj, dark_hist, need_fallback = echo_step(prob, rng, polish, best, any_blocked)
+        dark_best, dark_obj, dark_hist, need_fallback = echo_step(prob, rng, polish)
     if dual_powers is None and found:  # no feasible candidate: still the DL optimum's dual powers
         dual_powers = _simplex(found[0][2])
     closest = None

@@ -141,12 +141,14 @@ class _BeamModel:
 
 @single_blas_thread
 def beam_polish(prob: SlotProblem, x: VectorBeams, max_iter: int = 400, tol: float = 1e-7, ftol: float = 1e-10,
-                state=None, patience: int = 150):
+                state=None, patience: int = 150, model=None):
     """x polished by SLSQP on all beams (exact gradients, V and U fixed): ``(beams, objective_nats)``, or None.
 
     Returns the best SLSQP iterate that meets every constraint of :meth:`SlotProblem.state` and its
     objective, if that is above x's by more than ``tol`` (relative), else None (the caller keeps x).
-    ``state``: x's :class:`SlotState`, if the caller has it.  SLSQP stops after ``max_iter``
+    ``state``: x's :class:`SlotState`, if the caller has it.  ``model``: the coordinates SLSQP
+    works in, a :class:`_BeamModel` of x (default) or one composed with a change of variables
+    (:class:`aisac_teach.beamforming.echo_polish._ScaledBeamModel`).  SLSQP stops after ``max_iter``
     iterations, or after ``patience`` iterations without a new best feasible point: from a feasible
     start its iterates leave the feasible set and, where they gain, come back to it within 22-101
     iterations and then improve at almost every iteration (at most 83 iterations between two
@@ -156,7 +158,7 @@ def beam_polish(prob: SlotProblem, x: VectorBeams, max_iter: int = 400, tol: flo
     """
     from scipy.optimize import minimize
 
-    model = _BeamModel(prob, x)
+    model = _BeamModel(prob, x) if model is None else model
     st_x = prob.state(x) if state is None else state
     scale = max(abs(st_x.objective_nats), 1.0)
     best = [st_x.objective_nats, None]

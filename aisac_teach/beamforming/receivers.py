@@ -26,6 +26,7 @@ from ..params import _check_psi
 
 __all__ = [
     "echo_covariance",
+    "echo_factor",
     "ul_interference_covariances",
     "sensing_interference_covariances",
     "ul_combiners",
@@ -103,14 +104,15 @@ def ul_combiners(params, ch: Channels, S, psi: int, qos: str | None = None) -> n
     ``v(lam) ~ (lam B_echo + (1 - lam) B_clean)^{-1} h_k``, searched over lam.
     """
     psi = _check_psi(psi)
-    B_clean, B_echo = ul_interference_covariances(params, ch, S, psi)
+    B_clean, _ = ul_interference_covariances(params, ch, S, 0)
     h = ch.h
     if not psi:
         return mvdr(B_clean, h)
     qos = params.ul_qos if qos is None else qos
     w_dl, w1, w2 = params.rate_weights(psi)
     pk, th = params.ue_power_w, params.sinr_ul_min
-    X, mu, c2 = _pareto_basis(B_clean, B_echo, h)
+    L_clean, e, mu, c, h_perp = _pareto_basis(B_clean, echo_factor(ch, S), h)
+    c2 = np.concatenate([np.abs(c) ** 2, np.sum(np.abs(h_perp) ** 2, axis=1, keepdims=True)], axis=1)
     lam = _LAM_GRID
     best_lam = None
     for _ in range(2):  # coarse grid, then a finer grid around the best lam per UE
@@ -118,8 +120,8 @@ def ul_combiners(params, ch: Channels, S, psi: int, qos: str | None = None) -> n
             step = lam[1] - lam[0] if lam.ndim == 1 else lam[0, 1] - lam[0, 0]
             lam = np.clip(best_lam[:, None] + np.linspace(-step, step, 17)[None, :], 0.0, 1.0)
         L = lam if lam.ndim == 2 else np.broadcast_to(lam, (params.K, lam.size))
-        # in the basis X: v(lam) = X diag(d) X^H h with d_i = 1 / (1 + lam (mu_i - 1)), so every
-        # quadratic form is a weighted sum over i of |X^H h|_i^2 (no Q x Q solve per lam)
+        # in the basis of _pareto_basis: v(lam) = sum_i d_i x_i x_i^H h with d_i = 1 / (1 + lam (mu_i - 1)),
+        # so every quadratic form is a weighted sum over i of c2_i = |x_i^H h|^2 (no Q x Q solve per lam)
         d = 1.0 / (1.0 + L[:, :, None] * (mu[:, None, :] - 1.0))  # (K, n_lam, Q)
         g = np.sum(d * c2[:, None, :], axis=-1) ** 2  # |v^H h|^2
         q_clean = np.sum(d**2 * c2[:, None, :], axis=-1)
@@ -134,23 +136,46 @@ def ul_combiners(params, ch: Channels, S, psi: int, qos: str | None = None) -> n
         idx = np.where(ok.any(axis=1), score.argmax(axis=1), constrained.argmax(axis=1))
         rows = np.arange(params.K)
         best_lam = L[rows, idx]
-    d = 1.0 / (1.0 + best_lam[:, None] * (mu - 1.0))
-    best = np.einsum("kai,ki->ka", X, d * np.einsum("kai,ka->ki", X.conj(), h))
+    d = 1.0 / (1.0 + best_lam[:, None] * (mu[:, :-1] - 1.0))
+    # whitened: e diag(d) c + h_perp (d = 1 off the echo span), then back through L^-H
+    white = np.einsum("kai,ki->ka", e, d * c) + h_perp
+    best = np.linalg.solve(np.swapaxes(L_clean, -1, -2).conj(), white[..., None])[..., 0]
     return best / np.linalg.norm(best, axis=1, keepdims=True)
 
 
-def _pareto_basis(B_clean, B_echo, h):
-    """A basis X (K, Q, Q) with ``X^H B_clean X = I`` and ``X^H B_echo X = diag(mu)`` per UE.
+def echo_factor(ch: Channels, S) -> np.ndarray:
+    """F (Q, J) with ``F F^H = E``, the echo covariance of :func:`echo_covariance`.
 
-    The generalised eigenvectors of the pencil ``(B_echo, B_clean)`` (Cholesky
-    ``B_clean = L L^H``, then the Hermitian eigenproblem of ``L^{-1} B_echo L^{-H}``)
-    diagonalise every ``lam B_echo + (1 - lam) B_clean`` at once.  Returns ``X``,
-    ``mu`` (K, Q) and ``|X^H h_k|^2`` (K, Q).
+    Each ``G_j = c_j b_j b_j^H`` (eq. (7): one steering vector out and back) is rank one, so
+    ``G_j S G_j^H = |alpha_j|^2 (b_j^H S b_j) b_j b_j^H`` and column j of F is
+    ``|alpha_j| sqrt(b_j^H S b_j) b_j``.
+    """
+    bSb = np.einsum("ja,ab,jb->j", ch.b.conj(), S, ch.b).real.clip(min=0.0)
+    return (ch.b * (np.abs(ch.alpha) * np.sqrt(bSb))[:, None]).T
+
+
+def _pareto_basis(B_clean, F, h):
+    """The pencil ``(B_clean + F F^H, B_clean)`` per UE, on the J + 1 directions that h_k reaches.
+
+    Whitened by ``B_clean = L L^H``, the echo is ``Ft Ft^H`` with ``Ft = L^{-1} F`` (rank <= J):
+    orthonormal eigenvectors ``e_i`` (i < J, eigenvalues ``lam_i``: the SVD of ``Ft``) and, for
+    ``ht = L^{-1} h_k``, ``h_perp = ht - sum_i e_i c_i`` (``c_i = e_i^H ht``) off their span,
+    where every ``lam B_echo + (1 - lam) B_clean`` acts as the identity.  So the generalised
+    eigenvectors ``x_i = L^{-H} e_i`` (``mu_i = 1 + lam_i``) and ``L^{-H} h_perp / ||h_perp||``
+    (``mu = 1``) carry all of h_k: every combiner on the Pareto front and every quadratic form
+    of it, from a J x J eigenproblem per UE instead of a Q x Q one.
+
+    Returns ``L`` (K, Q, Q), ``e`` (K, Q, J), ``mu`` (K, J + 1; the last is 1), ``c`` (K, J)
+    and ``h_perp`` (K, Q), all whitened.
     """
     L = np.linalg.cholesky(B_clean)
-    Li = np.linalg.inv(L)
-    M = Li @ B_echo @ np.swapaxes(Li, -1, -2).conj()
-    mu, Y = np.linalg.eigh(0.5 * (M + np.swapaxes(M, -1, -2).conj()))
-    X = np.swapaxes(Li, -1, -2).conj() @ Y
-    c2 = np.abs(np.einsum("kai,ka->ki", X.conj(), h)) ** 2
-    return X, np.maximum(mu, 1.0), c2
+    K, Q = h.shape
+    rhs = np.concatenate([h[:, :, None], np.broadcast_to(F, (K,) + F.shape)], axis=2)
+    Z = np.linalg.solve(L, rhs)
+    ht, Ft = Z[:, :, 0], Z[:, :, 1:]
+    e, sv, _ = np.linalg.svd(Ft, full_matrices=False)  # Ft Ft^H = e diag(sv^2) e^H
+    lam = sv**2
+    c = np.einsum("kai,ka->ki", e.conj(), ht)
+    h_perp = ht - np.einsum("kai,ki->ka", e, c)
+    mu = np.concatenate([1.0 + lam, np.ones((K, 1))], axis=1)
+    return L, e, mu, c, h_perp

@@ -105,15 +105,14 @@ def fp_auxiliaries(prob: SlotProblem, x: VectorBeams):
     which equals the W-dependent part of the objective at x and lies below it elsewhere.
     """
     a0, a1, _ = prob.weights
-    st = prob.state(x)
     hd = prob.hd
     # DL: delta = SINR, y = sqrt(a0 (1 + delta)) hd^H w_k / D_k
-    delta = st.sinr_dl
     hw = np.einsum("ka,ka->k", hd.conj(), x.w)
     g = np.abs(hd.conj() @ x.w.T) ** 2
-    D = g.sum(axis=1) + 1.0
-    if prob.psi:
-        D = D + np.sum(np.abs(hd.conj() @ x.r.T) ** 2, axis=1)
+    gr = np.sum(np.abs(hd.conj() @ x.r.T) ** 2, axis=1) if prob.psi else 0.0
+    sig = np.diag(g)
+    delta = sig / (g.sum(axis=1) - sig + gr + 1.0)  # the DL SINR, as SlotProblem.state computes it
+    D = g.sum(axis=1) + 1.0 + gr
     c = np.sqrt(a0 * (1.0 + delta))
     y = c * hw / D
     beta = (c * y)[:, None] * hd

@@ -220,9 +220,14 @@ def test_the_default_climb_is_never_below_the_socp_climb_and_gains_where_the_pol
     # the climbs are what is tested: without the priced starts, which reach a higher basin (89.2) from
     # either climb at the printed echo slot (the next test), and without the echo-scaled polish of the
     # echo QoS's starts and phase 1's point (echo_polish.py), which lifts "socp" there from 62.1 to 74.9
+    # and without step 6's beam rounds where only DL floors bind after step 3, which lift "socp" there
+    # to 81.14 as well
     unpolished = lambda prob, x, **_: (x, [prob.state(x).objective_nats])  # noqa: E731
+    finish = bf.fast.finish_point
+    sensing_side_only = lambda *a, **k: finish(*a, **{**k, "dl_floors": False})  # noqa: E731
     with mock.patch.object(dark_module, "dark_starts", functools.partial(dark_module.dark_starts, priced=False)), \
-            mock.patch.object(echo_polish_module, "echo_polish", unpolished):
+            mock.patch.object(echo_polish_module, "echo_polish", unpolished), \
+            mock.patch.object(bf.fast, "finish_point", sensing_side_only):
         for constrained in ("socp", "both"):
             out = bf.fast.solve_fast(prob, constrained=constrained)
             m = at.evaluate(sc, q, prob.to_beams(out.x), 1)  # independent re-check

@@ -150,3 +150,18 @@ def test_fast_turns_directions_where_sensing_and_dl_floors_bind(ul_qos, altitude
     else:
         assert thr_old.throughput == pytest.approx(before, abs=0.01)
         assert thr_new.throughput >= after
+
+
+def test_after_step_3_the_beam_rounds_run_where_only_dl_floors_bind():
+    """benchmarks/audit_fast.py --seed 31 --scaled: radar model, echo QoS, h = 100 m, UE seed 4243, cell (13, 2).
+
+    fast ended at 65.530 there and SLSQP from its point at 66.212: the final point binds only DL
+    floors, and the beam rounds of step 6 ran only where the sensing side binds.
+    """
+    params = at.SystemParams.paper(altitude_m=100.0, ul_qos="echo", sensing_model="radar")
+    sc = at.Scenario.paper(seed=4243, params=params)
+    q = sc.position_of(13, 2)
+    res = at.optimize_beamforming(sc, q, 1, "fast")
+    assert any("phase 1 and the constrained ascent" in n for n in res.notes)
+    assert res.feasible and at.evaluate(sc, q, res.beams, 1).feasible
+    assert res.throughput >= 66.2

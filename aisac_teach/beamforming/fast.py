@@ -114,10 +114,17 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
 
     5. With psi = 1, up to ``power_rounds`` (3) rounds of the power step and the constrained
        ascent from the best point (:func:`_power_rounds`), each kept only if it gains.
-    6. With psi = 1, where (P1a) or the echo QoS is near binding, up to ``beam_rounds`` (2) beam
-       polishes (:func:`_beam_rounds`), the receivers reset between them, each kept only if it
-       gains.  ``power_rounds=0, beam_rounds=0, constrained="socp"`` give the result of steps 1-4
-       without any beam polish.
+    6. With psi = 1, where (P1a) or the echo QoS is near binding (and, where step 3 ran, a DL
+       floor), up to ``beam_rounds`` (2) beam polishes (:func:`_beam_rounds`), the receivers
+       reset between them, each kept only if it gains.  The DL floors count only after step 3:
+       there, at a radar-model echo slot of ``benchmarks/audit_fast.py --seed 31`` (h = 100 m, UE
+       seed 4243, cell (13, 2)) the ascent stopped 1.04 % below SLSQP's point with only DL floors
+       binding, and the rounds close that gap (4.86 s against 4.62 s there; on the 30 echo slots
+       of ``bench_beamforming.py --seed 1`` under either sensing model they changed nothing);
+       counted at every slot they cost 3.3x the median clean psi = 1 slot (104.8 against 31.6 ms)
+       for 4e-5 at one slot of 30.
+       ``power_rounds=0, beam_rounds=0, constrained="socp"`` give the result of steps 1-4 without
+       any beam polish.
 
     ``constrained`` (one of ``"both"``, the default, ``"socp"``, ``"polish"``): how step 3 climbs
     from phase 1's point and the equal-power start, and (``"polish"``) step 2's continuation at a
@@ -157,6 +164,7 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
     found = search_dual(prob, rng, n_explore, n_local, warm_start=warm_start, flip_iter=15 if prob.psi else 8)
     best, best_obj, best_hist, seen, dual_powers = None, None, [], [], None
     alternates = []  # constrained="both": the polished climbs of step 3, compared at the end
+    fell_back = False  # whether step 3 (phase 1 and the constrained climbs) ran
 
     def polish(x):
         return polish_start(prob, x, log, constrained=constrained, polish_iter=polish_iter,
@@ -195,6 +203,7 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
         closest.w = found[0][1]
         closest = update_receivers(prob, closest)
     elif best is None and need_fallback:
+        fell_back = True
         log.notes.append("no dual-search candidate met every QoS: phase 1 and the constrained ascent")
         start = None
         if found:
@@ -236,7 +245,8 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
 
     def finish(x, hist):
         return finish_point(prob, x, hist, log, constrained=constrained, power_rounds=power_rounds,
-                            constrained_iter=constrained_iter, beam_rounds=beam_rounds, tol=tol, socp_tol=socp_tol)
+                            constrained_iter=constrained_iter, beam_rounds=beam_rounds, tol=tol, socp_tol=socp_tol,
+                            dl_floors=fell_back)
 
     if best is not None:
         best, best_hist = finish(best, best_hist)
@@ -287,17 +297,19 @@ def polish_start(prob: SlotProblem, x, log, *, constrained: str = "both", polish
 
 
 def finish_point(prob: SlotProblem, x, hist, log, *, constrained: str = "both", power_rounds: int = 3,
-                 constrained_iter: int = 20, beam_rounds: int = 2, tol: float = 1e-7, socp_tol: float = 1e-5):
+                 constrained_iter: int = 20, beam_rounds: int = 2, tol: float = 1e-7, socp_tol: float = 1e-5,
+                 dl_floors: bool = False):
     """Steps 5 and 6 from a feasible x (psi = 1): the power rounds, then the beam rounds where (P1a) or the echo QoS is near binding.
 
-    Returns ``(x, history)``; each round is kept only if it gains, so x ends feasible and not
-    lower.  Defaults: :func:`solve_fast`'s.
+    ``dl_floors``: the beam rounds also where a DL floor is near binding (fast: where its step 3
+    ran).  Returns ``(x, history)``; each round is kept only if it gains, so x ends feasible and
+    not lower.  Defaults: :func:`solve_fast`'s.
     """
     if prob.psi and power_rounds and constrained != "polish":
         x, hist = _power_rounds(prob, x, hist, log, power_rounds, constrained_iter, tol, socp_tol)
     if prob.psi and beam_rounds:
         st = prob.state(x)
-        if _sensing_side_tight(prob, st):
+        if _sensing_side_tight(prob, st) or (dl_floors and st.slack_dl.min() < _TIGHT_SLACK):
             x, hist = _beam_rounds(prob, x, st, hist, log, beam_rounds, tol)
     return x, hist
 

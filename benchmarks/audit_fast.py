@@ -73,15 +73,44 @@ def _unpack(z: np.ndarray, like: VectorBeams) -> VectorBeams:
     return y
 
 
-def slsqp(prob: SlotProblem, x: VectorBeams, max_iter: int = 200) -> VectorBeams:
-    """SLSQP over [w, r] with the receivers of x fixed; the best feasible iterate (x itself if none is better)."""
+def echo_scaling(prob: SlotProblem, x: VectorBeams):
+    """``T`` (Q, Q) for SLSQP on ``y`` with beams ``T y`` under the echo QoS (12c), or None without it.
+
+    With x's combiners, UE k meets (12c) iff ``sum_j m_kj b_j^H S b_j <= budget_k``; each beam
+    enters that through ``sum_j (m_kj / budget_k) b_j b_j^H``, whose weights reach 1e7 under the
+    printed alpha, while the objective is curved about 1 along anything.  ``T = (I + H)^{-1/2}``
+    with H the sum of those matrices over the UEs with a positive budget evens the two out;
+    it changes the coordinates, not the problem (every point is still checked by ``state``).
+    """
+    if not prob.echo_qos:
+        return None
+    s, clean = prob.ul_clean_terms(x.v)
+    budget = s / prob.gamma_ul - clean
+    ok = budget > 0
+    c = (prob.echo_weights(x.v)[ok] / budget[ok, None]).sum(axis=0)  # (J,)
+    ev, V = np.linalg.eigh(np.eye(prob.Q) + (prob.b.T * c) @ prob.b.conj())
+    return (V * ev ** -0.5) @ V.conj().T
+
+
+def slsqp(prob: SlotProblem, x: VectorBeams, max_iter: int = 200, scaled: bool = False) -> VectorBeams:
+    """SLSQP over [w, r] with the receivers of x fixed; the best feasible iterate (x itself if none is better).
+
+    ``scaled``: in the coordinates of :func:`echo_scaling` where the echo QoS applies.
+    """
     memo = {}
+    T = echo_scaling(prob, x) if scaled else None
+
+    def beams(z):
+        y = _unpack(z, x)
+        if T is not None:  # rows are beams: x_n = T y_n
+            y.w, y.r = y.w @ T.T, y.r @ T.T
+        return y
 
     def st(z):
         key = z.tobytes()
         if key not in memo:
             memo.clear()
-            memo[key] = prob.state(_unpack(z, x))
+            memo[key] = prob.state(beams(z))
         return memo[key]
 
     st0 = prob.state(x)
@@ -91,9 +120,13 @@ def slsqp(prob: SlotProblem, x: VectorBeams, max_iter: int = 200) -> VectorBeams
     def keep(z):  # the best iterate that meets every constraint (SLSQP's last one may not)
         s = st(z)
         if s.feasible and s.objective_nats > best[0]:
-            best[:] = [s.objective_nats, _unpack(z.copy(), x)]
+            best[:] = [s.objective_nats, beams(z.copy())]
 
-    res = minimize(lambda z: -st(z).objective_nats / scale, _pack(x), method="SLSQP", callback=keep,
+    z0 = x.copy()
+    if T is not None:
+        Ti = np.linalg.inv(T)
+        z0.w, z0.r = x.w @ Ti.T, x.r @ Ti.T
+    res = minimize(lambda z: -st(z).objective_nats / scale, _pack(z0), method="SLSQP", callback=keep,
                    # a margin, so that SLSQP's answer (feasible to its own tolerance) passes evaluate's check
                    constraints=[{"type": "ineq", "fun": lambda z: st(z).slack - 1e-6}],
                    options={"maxiter": max_iter, "ftol": 1e-10})
@@ -125,7 +158,7 @@ def checked_throughput(sc, q, prob: SlotProblem, x: VectorBeams):
     return float(m.throughput) if m.feasible else None
 
 
-def audit(s: dict, rounds: int, names=START_NAMES) -> dict:
+def audit(s: dict, rounds: int, names=START_NAMES, scaled: bool = False) -> dict:
     sc, q = scenario(s)
     prob = SlotProblem.at(sc, q, 1)
     t0 = time.perf_counter()
@@ -136,7 +169,7 @@ def audit(s: dict, rounds: int, names=START_NAMES) -> dict:
     t0 = time.perf_counter()
     for name, x in starts(prob, out.x, names):
         for _ in range(rounds):
-            x = update_receivers(prob, slsqp(prob, x))
+            x = update_receivers(prob, slsqp(prob, x, scaled=scaled))
         thr = checked_throughput(sc, q, prob, x)
         if thr is not None and (best is None or thr > best):
             best, best_from = thr, name
@@ -151,11 +184,16 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=3)
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--starts", default=",".join(START_NAMES), help="SLSQP starts, of " + ", ".join(START_NAMES))
+    ap.add_argument("--scaled", action="store_true",
+                    help="SLSQP in echo-scaled coordinates where ul_qos='echo' (echo_scaling)")
+    ap.add_argument("--ul-qos", default="both", choices=("both", "clean", "echo"), help="keep only these slots of the draw")
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "audit_fast.md"))
     a = ap.parse_args()
     rows = []
     for s in make_slots(a.slots, a.seed):
-        r = audit(s, a.rounds, tuple(a.starts.split(",")))
+        if a.ul_qos != "both" and s["ul_qos"] != a.ul_qos:
+            continue
+        r = audit(s, a.rounds, tuple(a.starts.split(",")), a.scaled)
         rows.append(r)
         print(f"{s['sensing_model']:5s} {s['ul_qos']:5s} h={s['altitude_m']:.0f} cell={s['cell']}: fast {fmt(r['fast'])}, "
               f"SLSQP {fmt(r['slsqp'])} (from {r['slsqp_from']}), ratio {fmt(r['ratio'])}", flush=True)
@@ -163,9 +201,11 @@ def main() -> int:
     beaten = [r for r in rows if r["ratio"] is not None and r["ratio"] > 1.02]
     rescued = [r for r in rows if r["fast"] is None and r["slsqp"] is not None]
     lines = ["# Can a generic NLP solver beat `method=\"fast\"`? (psi = 1)", "",
-             f"`python benchmarks/audit_fast.py --slots {a.slots} --seed {a.seed} --rounds {a.rounds} --starts {a.starts}` on "
+             f"`python benchmarks/audit_fast.py --slots {a.slots} --seed {a.seed} --rounds {a.rounds} --starts {a.starts}"
+             f"{' --scaled' if a.scaled else ''}{'' if a.ul_qos == 'both' else ' --ul-qos ' + a.ul_qos}` on "
              f"{platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}. SLSQP on all beams "
-             f"(receivers fixed per solve, reset in closed form between rounds) from the starts "
+             + ("in the echo-scaled coordinates of `echo_scaling` where the echo QoS applies " if a.scaled else "")
+             + "(receivers fixed per solve, reset in closed form between rounds) from the starts "
              + "; ".join(f"{n} ({START_TEXT[n]})" for n in a.starts.split(","))
              + "; every point re-checked by `aisac_teach.evaluate`.", "",
              f"- slots where both found a feasible point: {len(ratios)} of {len(rows)}; SLSQP / fast: "

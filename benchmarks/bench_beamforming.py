@@ -55,19 +55,13 @@ def make(s):
     return sc, sc.position_of(*s["cell"])
 
 def run(slots, psi, method, options=None):
-    sc, q = make(slots[0])
-    at.optimize_beamforming(sc, q, psi, method, allow_infeasible=True, **(options or {}))  # warm-up, untimed
+    run_one(slots[0], psi, method, options)  # warm-up, untimed
     return [run_one(s, psi, method, options) for s in slots]
 
 def serve():
-    """One JSON job per line on stdin ({"slot", "psi", "method", "warm"}), one JSON result line back."""
+    """One JSON job per line on stdin ({"slot", "psi", "method"}), one JSON result line back."""
     for line in sys.stdin:
         job = json.loads(line)
-        if job.get("warm"):
-            sc, q = make(job["slot"])
-            at.optimize_beamforming(sc, q, job["psi"], job["method"], allow_infeasible=True)  # untimed
-            print(json.dumps({}), flush=True)
-            continue
         print(json.dumps(run_one(job["slot"], job["psi"], job["method"])), flush=True)
 
 def run_one(s, psi, method, options=None):
@@ -130,10 +124,11 @@ class Worker:
         self.warm = set()
 
     def run(self, slot, psi, method="fast"):
+        job = {"slot": slot, "psi": psi, "method": method}
         if (psi, method) not in self.warm:  # the first call of each method is untimed (imports, compilation)
-            self._ask({"slot": slot, "psi": psi, "method": method, "warm": True})
+            self._ask(job)
             self.warm.add((psi, method))
-        return self._ask({"slot": slot, "psi": psi, "method": method})
+        return self._ask(job)
 
     def _ask(self, job):
         self.proc.stdin.write(json.dumps(job) + "\n")

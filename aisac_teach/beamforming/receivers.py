@@ -23,6 +23,7 @@ import numpy as np
 
 from ..channels import Channels
 from ..params import _check_psi
+from . import closed_forms_jit
 
 __all__ = [
     "echo_covariance",
@@ -32,10 +33,12 @@ __all__ = [
     "ul_combiners",
     "sensing_combiners",
     "mvdr",
+    "pareto_lambda",
 ]
 
-#: Grid over the Pareto weight lam for psi = 1 (refined around the best point).
+#: Grid over the Pareto weight lam for psi = 1, then _LAM_FINE points over one step either side of the best.
 _LAM_GRID = np.linspace(0.0, 1.0, 33)
+_LAM_FINE = 17
 
 
 def mvdr(C, a) -> np.ndarray:
@@ -113,34 +116,46 @@ def ul_combiners(params, ch: Channels, S, psi: int, qos: str | None = None) -> n
     pk, th = params.ue_power_w, params.sinr_ul_min
     L_clean, e, mu, c, h_perp = _pareto_basis(B_clean, echo_factor(ch, S), h)
     c2 = np.concatenate([np.abs(c) ** 2, np.sum(np.abs(h_perp) ** 2, axis=1, keepdims=True)], axis=1)
-    lam = _LAM_GRID
+    # the compiled twin of pareto_lambda (closed_forms_jit: numpy's overhead was two thirds of this function)
+    best_lam = closed_forms_jit.pareto_lambda(mu, c2, pk, th, w1, w2, qos == "echo", _LAM_GRID, _LAM_FINE)
+    d = 1.0 / (1.0 + best_lam[:, None] * (mu[:, :-1] - 1.0))
+    # whitened: e diag(d) c + h_perp (d = 1 off the echo span), then back through L^-H
+    white = np.einsum("kai,ki->ka", e, d * c) + h_perp
+    best = np.linalg.solve(np.swapaxes(L_clean, -1, -2).conj(), white[..., None])[..., 0]
+    return best / np.linalg.norm(best, axis=1, keepdims=True)
+
+
+def pareto_lambda(mu, c2, pk, th, w1, w2, constrain_echo, grid=_LAM_GRID, n_fine=_LAM_FINE) -> np.ndarray:
+    """Each UE's weight lam (K,) on the Pareto front of :func:`ul_combiners`, by a grid, then a finer one.
+
+    ``mu``, ``c2`` (K, J + 1) from :func:`_pareto_basis`: ``v(lam) = sum_i d_i x_i x_i^H h`` with
+    ``d_i = 1 / (1 + lam (mu_i - 1))``, so every quadratic form is a weighted sum of
+    ``c2_i = |x_i^H h|^2`` (no Q x Q solve per lam).  The best rate among the lam that meet the UL
+    QoS (the echo SINR if ``constrain_echo``, else the clean one), else the largest constrained SINR.
+    The numpy statement of the search; :func:`ul_combiners` runs its compiled twin,
+    :func:`aisac_teach.beamforming.closed_forms_jit.pareto_lambda`.
+    """
+    K = mu.shape[0]
+    lam = np.broadcast_to(grid, (K, grid.size))
     best_lam = None
     for _ in range(2):  # coarse grid, then a finer grid around the best lam per UE
         if best_lam is not None:
-            step = lam[1] - lam[0] if lam.ndim == 1 else lam[0, 1] - lam[0, 0]
-            lam = np.clip(best_lam[:, None] + np.linspace(-step, step, 17)[None, :], 0.0, 1.0)
-        L = lam if lam.ndim == 2 else np.broadcast_to(lam, (params.K, lam.size))
-        # in the basis of _pareto_basis: v(lam) = sum_i d_i x_i x_i^H h with d_i = 1 / (1 + lam (mu_i - 1)),
-        # so every quadratic form is a weighted sum over i of c2_i = |x_i^H h|^2 (no Q x Q solve per lam)
-        d = 1.0 / (1.0 + L[:, :, None] * (mu[:, None, :] - 1.0))  # (K, n_lam, Q)
+            step = grid[1] - grid[0]
+            lam = np.clip(best_lam[:, None] + np.linspace(-step, step, n_fine)[None, :], 0.0, 1.0)
+        d = 1.0 / (1.0 + lam[:, :, None] * (mu[:, None, :] - 1.0))  # (K, n_lam, J + 1)
         g = np.sum(d * c2[:, None, :], axis=-1) ** 2  # |v^H h|^2
         q_clean = np.sum(d**2 * c2[:, None, :], axis=-1)
         q_echo = np.sum(mu[:, None, :] * d**2 * c2[:, None, :], axis=-1)
         s_echo = pk * g / q_echo
         s_clean = pk * g / q_clean
         rate = w1 * np.log2(1 + s_echo) + w2 * np.log2(1 + s_clean)
-        constrained = s_echo if qos == "echo" else s_clean
+        constrained = s_echo if constrain_echo else s_clean
         ok = constrained >= th
         # Feasible candidates first; otherwise the one with the largest constrained SINR.
         score = np.where(ok, rate, -np.inf)
         idx = np.where(ok.any(axis=1), score.argmax(axis=1), constrained.argmax(axis=1))
-        rows = np.arange(params.K)
-        best_lam = L[rows, idx]
-    d = 1.0 / (1.0 + best_lam[:, None] * (mu[:, :-1] - 1.0))
-    # whitened: e diag(d) c + h_perp (d = 1 off the echo span), then back through L^-H
-    white = np.einsum("kai,ki->ka", e, d * c) + h_perp
-    best = np.linalg.solve(np.swapaxes(L_clean, -1, -2).conj(), white[..., None])[..., 0]
-    return best / np.linalg.norm(best, axis=1, keepdims=True)
+        best_lam = lam[np.arange(K), idx]
+    return best_lam
 
 
 def echo_factor(ch: Channels, S) -> np.ndarray:

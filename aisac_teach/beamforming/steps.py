@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import closed_forms_jit
 from .problem import SlotProblem, VectorBeams
 from .receivers import sensing_combiners, ul_combiners
 
@@ -134,35 +135,45 @@ def closed_form_wstep(beta, Phi, power=1.0):
     """Maximiser of ``sum_k 2 Re(beta_k^H w_k) - w_k^H Phi w_k`` under ``sum ||w_k||^2 <= power``.
 
     ``w_k = (Phi + mu I)^{-1} beta_k`` with the least ``mu >= 0`` that meets the budget
-    (KKT of a concave quadratic over a ball; bisection on the monotone power(mu)).
+    (KKT of a concave quadratic over a ball): :func:`budget_multiplier` in Phi's eigenbasis,
+    run compiled (:func:`aisac_teach.beamforming.closed_forms_jit.budget_multiplier`).
     """
     lam, U = np.linalg.eigh(Phi)
     lam = lam.clip(min=0.0)
     z = U.conj().T @ beta.T  # (Q, K)
     zz = np.sum(np.abs(z) ** 2, axis=1)
+    mu = closed_forms_jit.budget_multiplier(lam, zz, float(power))
+    w = (U @ (z / (lam + mu)[:, None])).T
+    return w
+
+
+def budget_multiplier(lam, zz, power) -> float:
+    """The least ``mu >= 0`` with ``p(mu) = sum_i zz_i / (lam_i + mu)^2 <= power``, by bisection.
+
+    ``lam >= 0`` are Phi's eigenvalues and ``zz_i = sum_k |u_i^H beta_k|^2``, so ``p(mu)`` is the
+    power of ``(Phi + mu I)^{-1} beta``, decreasing in mu.  The numpy statement of the search;
+    :func:`closed_form_wstep` runs its compiled twin.
+    """
 
     def p_of(mu):
-        with np.errstate(divide="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore"):
             return float(np.sum(zz / (lam + mu) ** 2))
 
     tiny = 1e-12 * max(lam.max(initial=0.0), 1e-300)
     if lam.min() > tiny and p_of(0.0) <= power:
-        mu = 0.0
-    else:
-        lo, hi = 0.0, max(np.sqrt(zz.sum() / power), 1e-300)
-        while p_of(hi) > power:
-            hi *= 2.0
-        for _ in range(100):
-            mid = 0.5 * (lo + hi)
-            if p_of(mid) > power:
-                lo = mid
-            else:
-                hi = mid
-            if hi - lo <= 1e-13 * hi:
-                break
-        mu = hi
-    w = (U @ (z / (lam + mu)[:, None])).T
-    return w
+        return 0.0
+    lo, hi = 0.0, max(np.sqrt(zz.sum() / power), 1e-300)
+    while p_of(hi) > power:
+        hi *= 2.0
+    for _ in range(100):
+        mid = 0.5 * (lo + hi)
+        if p_of(mid) > power:
+            lo = mid
+        else:
+            hi = mid
+        if hi - lo <= 1e-13 * hi:
+            break
+    return hi
 
 
 def _echo_weights(prob: SlotProblem, x: VectorBeams):

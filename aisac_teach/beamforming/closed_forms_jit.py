@@ -1,0 +1,115 @@
+"""The two scalar searches of the closed-form steps compiled (numba): the same arithmetic as the numpy statements.
+
+A psi = 1 slot of ``method="fast"`` runs about 15 receiver updates and 8 closed-form W steps,
+and in numpy half of each is a search over a few dozen numbers whose calls' overhead, not the
+arithmetic, sets the time (on the 12-antenna, 6-UE slots of ``benchmarks/bench_beamforming.py``:
+0.34 of 0.50 ms in :func:`~aisac_teach.beamforming.receivers.ul_combiners`, 0.5 of 0.55 ms in
+:func:`~aisac_teach.beamforming.steps.closed_form_wstep`):
+
+* :func:`pareto_lambda` is :func:`aisac_teach.beamforming.receivers.pareto_lambda`: each UE's
+  Pareto weight of the UL combiner (P6, eq. (18)), by the coarse and the refined grid;
+* :func:`budget_multiplier` is :func:`aisac_teach.beamforming.steps.budget_multiplier`: the
+  least ``mu >= 0`` of the W step's KKT condition (the quadratic transform's subproblem, eq. (17)
+  with the power budget (12d)), by bisection.
+
+The numpy functions stay where they are as the readable statement of each search and the
+reference of ``tests/test_closed_forms_jit.py``.  Each sum here runs from its first term, where
+numpy sums 8 or more terms pairwise, so the two agree to rounding, not always to the last bit;
+the machine code is cached as in :mod:`.dual_jit`, and ``NUMBA_DISABLE_JIT=1`` runs the same
+functions as plain Python.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .dual_jit import _compiled
+
+__all__ = ["budget_multiplier", "pareto_lambda"]
+
+
+@_compiled
+def _best_on_grid(lam_k, mu_k, c2_k, pk, th, w1, w2, constrain_echo):
+    """The weight of ``lam_k`` that ``receivers.pareto_lambda`` picks for one UE: the best rate that
+    meets the UL QoS, else the largest constrained SINR (the first of equals, as numpy's argmax)."""
+    best_rate, best_lam = -np.inf, -1.0
+    best_con, best_con_lam = -np.inf, lam_k[0]
+    for a in range(lam_k.size):
+        lam = lam_k[a]
+        sd = 0.0
+        q_clean = 0.0
+        q_echo = 0.0
+        for i in range(mu_k.size):
+            d = 1.0 / (1.0 + lam * (mu_k[i] - 1.0))
+            sd += d * c2_k[i]
+            q_clean += d * d * c2_k[i]
+            q_echo += mu_k[i] * (d * d) * c2_k[i]
+        g = sd * sd
+        s_echo = pk * g / q_echo
+        s_clean = pk * g / q_clean
+        con = s_echo if constrain_echo else s_clean
+        if con >= th:
+            rate = w1 * math.log2(1.0 + s_echo) + w2 * math.log2(1.0 + s_clean)
+            if rate > best_rate:
+                best_rate, best_lam = rate, lam
+        if con > best_con:
+            best_con, best_con_lam = con, lam
+    return best_lam if best_rate > -np.inf else best_con_lam
+
+
+@_compiled
+def pareto_lambda(mu, c2, pk, th, w1, w2, constrain_echo, grid, n_fine):
+    """Each UE's Pareto weight (K,): :func:`aisac_teach.beamforming.receivers.pareto_lambda`.
+
+    ``mu``, ``c2`` (K, J + 1): the pencil's eigenvalues and h's weights on its eigenvectors;
+    ``grid`` the coarse grid over [0, 1], then ``n_fine`` points over one coarse step either side.
+    """
+    K = mu.shape[0]
+    out = np.empty(K)
+    step = grid[1] - grid[0]
+    offsets = np.linspace(-step, step, n_fine)
+    fine = np.empty(n_fine)
+    for k in range(K):
+        lam0 = _best_on_grid(grid, mu[k], c2[k], pk, th, w1, w2, constrain_echo)
+        for a in range(n_fine):
+            fine[a] = min(max(lam0 + offsets[a], 0.0), 1.0)
+        out[k] = _best_on_grid(fine, mu[k], c2[k], pk, th, w1, w2, constrain_echo)
+    return out
+
+
+@_compiled
+def _power_at(lam, zz, mu):
+    """``sum_i zz_i / (lam_i + mu)^2``; inf where a zero denominator meets a nonzero zz, NaN where 0 / 0 (numpy's)."""
+    p = 0.0
+    for i in range(lam.size):
+        den = lam[i] + mu
+        if den == 0.0:
+            if zz[i] == 0.0:
+                return np.nan
+            p = np.inf
+        else:
+            p += zz[i] / (den * den)
+    return p
+
+
+@_compiled
+def budget_multiplier(lam, zz, power):
+    """The least ``mu >= 0`` with ``sum_i zz_i / (lam_i + mu)^2 <= power``: :func:`aisac_teach.beamforming.steps.budget_multiplier`."""
+    lam_max = max(np.max(lam), 0.0)
+    tiny = 1e-12 * max(lam_max, 1e-300)
+    if np.min(lam) > tiny and _power_at(lam, zz, 0.0) <= power:
+        return 0.0
+    lo, hi = 0.0, max(math.sqrt(np.sum(zz) / power), 1e-300)
+    while _power_at(lam, zz, hi) > power:
+        hi *= 2.0
+    for _ in range(100):
+        mid = 0.5 * (lo + hi)
+        if _power_at(lam, zz, mid) > power:
+            lo = mid
+        else:
+            hi = mid
+        if hi - lo <= 1e-13 * hi:
+            break
+    return hi

@@ -47,6 +47,19 @@ def test_objective_and_constraints_equal_the_slot_model(any_beam_model):
         np.testing.assert_allclose(cons, _model_order(prob, st), rtol=1e-7, atol=1e-10)
 
 
+def test_the_compiled_evaluation_is_the_numpy_statement(any_beam_model):
+    """``evaluate`` (closed_forms_jit.beam_model_evaluate) against ``evaluate_numpy``, term by term, off x too."""
+    prob, x, model = any_beam_model
+    rng = np.random.default_rng(5)
+    z0 = model.pack(x)
+    for z in [z0] + [z0 * rng.uniform(0.3, 1.5) + 0.1 * rng.standard_normal(z0.size) for _ in range(4)]:
+        got, ref = model.evaluate(z), model.evaluate_numpy(z)
+        assert got[0] == pytest.approx(ref[0], rel=1e-13)
+        for a, b in zip(got[1:], ref[1:]):
+            assert a.shape == b.shape
+            np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-12 * max(np.abs(b).max(), 1.0))
+
+
 def test_packing_projects_onto_the_channel_span_without_changing_any_sinr(any_beam_model):
     prob, x, model = any_beam_model
     y = model.unpack(model.pack(x))

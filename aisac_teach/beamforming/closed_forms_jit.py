@@ -113,3 +113,119 @@ def budget_multiplier(lam, zz, power):
         if hi - lo <= 1e-13 * hi:
             break
     return hi
+
+
+@_compiled
+def beam_model_evaluate(z, C, G, s, clean, m, a, un, const, a0, a1, gam_dl, gam_ul, gam_s, gp, echo):
+    """``_BeamModel.evaluate_numpy`` compiled: objective (nats), gradient, constraints, Jacobian at ``z``.
+
+    ``z`` the real coordinates ``[Re B, Im B]`` of the beams ``B`` (N = K + J rows, r columns),
+    ``C`` (K + J, r) the projections (``Y = C^* B^T``), ``G`` (r, r) the metric of the norms,
+    ``s``, ``clean``, ``m`` the UL terms and ``a``, ``un`` the sensing terms of the fixed
+    receivers: see :class:`aisac_teach.beamforming.polish._BeamModel` for every formula.
+    """
+    K, J = s.size, a.shape[0]
+    N, r = K + J, C.shape[1]
+    n = z.size // 2
+    B = np.empty((N, r), np.complex128)
+    for i in range(N):
+        for t in range(r):
+            B[i, t] = z[i * r + t] + 1j * z[n + i * r + t]
+    Y = np.zeros((N, N), np.complex128)  # Y[c, n] = c_c^H x_n
+    for c in range(N):
+        for i in range(N):
+            acc = 0.0j
+            for t in range(r):
+                acc += np.conj(C[c, t]) * B[i, t]
+            Y[c, i] = acc
+    P = np.empty((N, N))
+    for c in range(N):
+        for i in range(N):
+            P[c, i] = Y[c, i].real ** 2 + Y[c, i].imag ** 2
+    T = np.empty(K)
+    D = np.empty(K)
+    sig = np.empty(K)
+    for k in range(K):
+        T[k] = 1.0
+        for i in range(N):
+            T[k] += P[k, i]
+        sig[k] = P[k, k]
+        D[k] = T[k] - sig[k]
+    bSb = np.zeros(J)
+    for j in range(J):
+        for i in range(N):
+            bSb[j] += P[K + j, i]
+    ce = np.empty(K)
+    obj = const
+    for k in range(K):
+        ce[k] = clean[k]
+        for j in range(J):
+            ce[k] += m[k, j] * bSb[j]
+        obj += a0 * (np.log(T[k]) - np.log(D[k])) + a1 * (np.log(s[k] + ce[k]) - np.log(ce[k]))
+    M = K + (K if echo else 0) + 1 + J
+    dP = np.zeros((M + 1, N, N))  # row M: the objective
+    dnorm = np.zeros((M + 1, N))
+    cons = np.empty(M)
+    for k in range(K):  # the objective's DL part, and (P1b): sig_k / (gamma D_k) - 1
+        for i in range(N):
+            dP[M, k, i] = a0 * (1.0 / T[k] - 1.0 / D[k])
+            dP[k, k, i] = -sig[k] / (gam_dl * D[k] ** 2)
+        dP[M, k, k] = a0 / T[k]
+        dP[k, k, k] = 1.0 / (gam_dl * D[k])
+        cons[k] = sig[k] / (gam_dl * D[k]) - 1.0
+    for j in range(J):  # the objective's UL part: through the echo b_j^H S b_j
+        acc = 0.0
+        for k in range(K):
+            acc += a1 * (1.0 / (s[k] + ce[k]) - 1.0 / ce[k]) * m[k, j]
+        for i in range(N):
+            dP[M, K + j, i] = acc
+    row = K
+    if echo:  # (P1c) with the echo: s_k / (gamma_ul ce_k) - 1
+        for k in range(K):
+            for j in range(J):
+                v = -s[k] * m[k, j] / (gam_ul * ce[k] ** 2)
+                for i in range(N):
+                    dP[row + k, K + j, i] = v
+            cons[row + k] = s[k] / (gam_ul * ce[k]) - 1.0
+        row += K
+    power = 0.0  # (P1d): 1 - sum_n x_n^H G x_n
+    for i in range(N):
+        dnorm[row, i] = -1.0
+        for t in range(r):
+            for u in range(r):
+                power += (np.conj(B[i, t]) * G[t, u] * B[i, u]).real
+    cons[row] = 1.0 - power
+    row += 1
+    tt = np.empty(J)  # (P1a), eq. (9): t_i = sum_k P[K + i, k] + P[K + i, K + i]
+    for i in range(J):
+        tt[i] = P[K + i, K + i]
+        for k in range(K):
+            tt[i] += P[K + i, k]
+    for j in range(J):
+        Dj = un[j]
+        for i in range(J):
+            if i != j:
+                Dj += a[j, i] * tt[i]
+        num = gp * a[j, j] * tt[j]
+        for i in range(J):
+            dt = gp * a[j, j] / (gam_s * Dj) if i == j else -num * a[j, i] / (gam_s * Dj ** 2)
+            for k in range(K):
+                dP[row + j, K + i, k] = dt
+            dP[row + j, K + i, K + i] = dt
+        cons[row + j] = num / (gam_s * Dj) - 1.0
+    BG = np.zeros((N, r), np.complex128)  # (B G^T)[n, a] = sum_b B[n, b] G[a, b]
+    for i in range(N):
+        for t in range(r):
+            for u in range(r):
+                BG[i, t] += B[i, u] * G[t, u]
+    grads = np.empty((M + 1, 2 * n))
+    for f in range(M + 1):  # d f / d x_n^* = sum_c dP[c, n] Y[c, n] c_c + dnorm_n (G x)_n
+        for i in range(N):
+            for t in range(r):
+                g = dnorm[f, i] * BG[i, t]
+                for c in range(N):
+                    if dP[f, c, i] != 0.0:
+                        g += dP[f, c, i] * Y[c, i] * C[c, t]
+                grads[f, i * r + t] = 2.0 * g.real
+                grads[f, n + i * r + t] = 2.0 * g.imag
+    return obj, grads[M].copy(), cons, grads[:M].copy()

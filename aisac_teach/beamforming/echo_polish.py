@@ -69,8 +69,7 @@ class _ScaledBeamModel(_BeamModel):
         self.T = (V * ev ** -0.5) @ V.conj().T
         self.T_inv = (V * ev ** 0.5) @ V.conj().T
         self.C = self.C @ self.T.conj()
-        self.G = self.T.conj().T @ self.T
-        self._budget_row = prob.K * (2 if prob.echo_qos else 1)  # (P1d) in evaluate's constraint order
+        self.G = self.T.conj().T @ self.T  # the parent's evaluate uses it for (P1d) and its gradient
 
     def pack(self, x: VectorBeams) -> np.ndarray:
         a = np.concatenate([x.w, x.r]) @ self.basis.conj()
@@ -83,19 +82,6 @@ class _ScaledBeamModel(_BeamModel):
         y = self.like.copy()
         y.w, y.r = B[:self.K].copy(), B[self.K:].copy()
         return y
-
-    def _real_grads(self, B, Y, dP, dnorm):
-        g = np.swapaxes(dP * Y[None], 1, 2) @ self.C + dnorm[:, :, None] * (B @ self.G.T)[None]
-        g = g.reshape(g.shape[0], -1)
-        return np.hstack([2.0 * g.real, 2.0 * g.imag])
-
-    def evaluate(self, z):
-        obj, grad, cons, jac = super().evaluate(z)
-        n = z.size // 2
-        B = (z[:n] + 1j * z[n:]).reshape(self.N, -1)
-        cons = cons.copy()
-        cons[self._budget_row] = 1.0 - float(np.real(np.einsum("na,ab,nb->", B.conj(), self.G, B)))
-        return obj, grad, cons, jac
 
 
 def _slsqp_round(prob: SlotProblem, x: VectorBeams, st_x, max_iter: int, ftol: float):

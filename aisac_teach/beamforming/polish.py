@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import closed_forms_jit
 from .blas import single_blas_thread
 from .problem import SlotProblem, VectorBeams
 
@@ -51,6 +52,7 @@ class _BeamModel:
         u, sv, _ = np.linalg.svd(C.T, full_matrices=False)
         self.basis = u[:, sv > sv[0] * 1e-12]
         self.C = C @ self.basis.conj()  # c^H x = (basis^H c)^H a
+        self.G = np.eye(self.basis.shape[1])  # the metric of the norms: ||x_n||^2 = a_n^H G a_n
         self.like = x
         self.s, self.clean = prob.ul_clean_terms(x.v)
         self.m = prob.echo_weights(x.v)  # (K, J): echo of location j in UE k's combiner
@@ -75,8 +77,8 @@ class _BeamModel:
 
     def _real_grads(self, B, Y, dP, dnorm):
         """Real gradients (2 Re, 2 Im of d f_m / d B^*), one row per function m, from d f_m / d P (M, N, N) and d f_m / d ||x_n||^2 (M, N)."""
-        # d f / d x_n^* = sum_c dP[c, n] Y[c, n] c_c + dnorm_n x_n
-        g = np.swapaxes(dP * Y[None], 1, 2) @ self.C + dnorm[:, :, None] * B[None]
+        # d f / d x_n^* = sum_c dP[c, n] Y[c, n] c_c + dnorm_n (G a)_n
+        g = np.swapaxes(dP * Y[None], 1, 2) @ self.C + dnorm[:, :, None] * (B @ self.G.T)[None]
         g = g.reshape(g.shape[0], -1)
         return np.hstack([2.0 * g.real, 2.0 * g.imag])
 
@@ -85,7 +87,18 @@ class _BeamModel:
 
         The constraints, in order: (P1b) per UE, (P1c) per UE with the echo (``ul_qos="echo"``),
         (P1d), (P1a) per sensing location; each as ``SlotProblem.state``'s relative slack.
+        :meth:`evaluate_numpy` compiled (SLSQP calls this thousands of times a slot, and in numpy
+        the calls' overhead on these few hundred numbers was 0.24 ms of each):
+        :func:`aisac_teach.beamforming.closed_forms_jit.beam_model_evaluate`.
         """
+        p = self.prob
+        a0, a1, _ = self.weights
+        return closed_forms_jit.beam_model_evaluate(
+            np.ascontiguousarray(z, dtype=float), self.C, self.G, self.s, self.clean, self.m, self.a, self.un,
+            self.const, float(a0), float(a1), p.gamma_dl, p.gamma_ul, p.gamma_sens, p.gp, p.echo_qos)
+
+    def evaluate_numpy(self, z):
+        """:meth:`evaluate` in numpy: the statement of every formula, and the compiled one's reference."""
         K, J, N = self.K, self.J, self.N
         n = z.size // 2
         B = (z[:n] + 1j * z[n:]).reshape(N, -1)
@@ -121,7 +134,7 @@ class _BeamModel:
             row += K
         # ---- (P1d)
         dnorm[row] = -1.0
-        cons.append([1.0 - np.sum(np.abs(B) ** 2)])
+        cons.append([1.0 - float(np.real(np.einsum("na,ab,nb->", B.conj(), self.G, B)))])
         row += 1
         # ---- (P1a), eq. (9): t_i = sum_k P[K + i, k] + P[K + i, K + i]
         t = P[K:, :K].sum(axis=1) + P[K + jj, K + jj]

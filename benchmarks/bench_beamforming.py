@@ -3,12 +3,14 @@
 Usage::
 
     python benchmarks/bench_beamforming.py [--slots 60] [--seed 0] [--psi 0,1] [--paper-slots 6]
-        [--baseline-rev 82cff4f | --main DIR] [--ul-qos both|clean|echo] [--repeats 1]
-        [--out benchmarks/results/beamforming.md]
+        [--baseline-rev 82cff4f | --main DIR] [--ul-qos both|clean|echo] [--sensing-model paper|radar]
+        [--repeats 1] [--out benchmarks/results/beamforming.md]
 
 The slots are random but fixed by ``--seed``: altitudes 60-350 m, UE drops
 (``Scenario.paper(seed=...)``), cells, both ``ul_qos`` readings (``--ul-qos`` keeps one) and both
-readings of the communication thresholds (calibrated, and 0.3 dB as printed).
+readings of the communication thresholds (calibrated, and 0.3 dB as printed), under the printed
+sensing channel (``--sensing-model radar``: the radar model of the sensing issue instead, whose
+slots cost far more; a baseline older than that model refuses it).
 This checkout's ``optimize_beamforming(..., "fast")`` and the baseline's (``--main DIR``,
 another checkout of the package, or by default the commit ``--baseline-rev``, checked out by
 ``git worktree`` into a temporary folder: 82cff4f is the fast method before the batched
@@ -49,6 +51,8 @@ import aisac_teach as at
 
 def make(s):
     kw = dict(altitude_m=s["altitude_m"], ul_qos=s["ul_qos"])
+    if "sensing_model" in s:  # absent: the printed channel, as before the option (older baselines lack the field)
+        kw["sensing_model"] = s["sensing_model"]
     if s["literal_thresholds"]:
         kw.update(sinr_dl_min_db=0.3, sinr_ul_min_db=0.3)
     sc = at.Scenario.paper(seed=s["ue_seed"], params=at.SystemParams.paper(**kw))
@@ -228,6 +232,8 @@ def main(argv=None) -> int:
                     help="commit checked out as the baseline when --main is not given (default: before the batched search)")
     ap.add_argument("--ul-qos", default="both", choices=("both", "clean", "echo"),
                     help="keep only the slots with this reading of (P1c) (default both)")
+    ap.add_argument("--sensing-model", default="paper", choices=("paper", "radar"),
+                    help="the sensing channel of every slot (default paper, the printed one)")
     ap.add_argument("--repeats", type=int, default=1,
                     help="runs of each slot on each checkout, in turn; a slot's time is the least (default 1)")
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "beamforming.md"))
@@ -241,7 +247,10 @@ def main(argv=None) -> int:
     slots = make_slots(args.slots, args.seed)
     if args.ul_qos != "both":
         slots = [s for s in slots if s["ul_qos"] == args.ul_qos]
+    if args.sensing_model != "paper":
+        slots = [{**s, "sensing_model": args.sensing_model} for s in slots]
     extra = (f" --ul-qos {args.ul_qos}" if args.ul_qos != "both" else "") + \
+        (f" --sensing-model {args.sensing_model}" if args.sensing_model != "paper" else "") + \
         (f" --repeats {args.repeats}" if args.repeats > 1 else "")
     load0 = os.getloadavg()[0]
     lines = [
@@ -254,7 +263,7 @@ def main(argv=None) -> int:
         f"{args.repeats} repeats in turn, the order reversed each time; a slot's time is the least). Slots: "
         f"altitudes {', '.join(f'{a:.0f}' for a in ALTITUDES_M)} m, random UE drops and cells, "
         f"{'both `ul_qos`' if args.ul_qos == 'both' else f'`ul_qos={args.ul_qos}` only'}, calibrated and printed "
-        "(0.3 dB) thresholds.",
+        f"(0.3 dB) thresholds, {'the printed sensing channel' if args.sensing_model == 'paper' else 'the radar sensing model'}.",
         "",
         "| psi | method | slots | median wall ms/slot | median CPU ms/slot | max wall s | median throughput | feasible |",
         "| --- | --- | --- | --- | --- | --- | --- | --- |",

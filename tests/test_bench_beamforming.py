@@ -30,6 +30,23 @@ def test_paired_workers_time_every_slot_on_both_checkouts_in_turn(tmp_path):
     assert "0 lower, 0 higher" in text
 
 
+def test_the_radar_model_reaches_the_workers_and_the_report(tmp_path):
+    out = tmp_path / "bench.md"
+    argv = ["--slots", "3", "--seed", "2", "--psi", "0", "--paper-slots", "0", "--main", str(ROOT),
+            "--sensing-model", "radar", "--out", str(out)]
+    assert bb.main(argv) == 0
+    text = out.read_text()
+    assert "--sensing-model radar" in text and "the radar sensing model" in text
+    rows = json.loads(out.with_suffix(".json").read_text())
+    assert all(s["sensing_model"] == "radar" for s in rows["slots"])
+    # the workers' scenario of a slot: the radar model where the slot names it, else the printed channel
+    ns: dict = {"__name__": "t"}
+    exec(bb.WORKER, ns)
+    s = rows["slots"][0]
+    printed = {k: v for k, v in s.items() if k != "sensing_model"}
+    assert ns["make"](printed)[0].params.sensing_model == "paper" and ns["make"](s)[0].params.sensing_model == "radar"
+
+
 def test_run_paired_keeps_the_least_time_and_reverses_the_order():
     calls = []
 

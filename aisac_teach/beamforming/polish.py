@@ -52,7 +52,8 @@ class _BeamModel:
         u, sv, _ = np.linalg.svd(C.T, full_matrices=False)
         self.basis = u[:, sv > sv[0] * 1e-12]
         self.C = C @ self.basis.conj()  # c^H x = (basis^H c)^H a
-        self.G = np.eye(self.basis.shape[1])  # the metric of the norms: ||x_n||^2 = a_n^H G a_n
+        # the metric of the norms, ||x_n||^2 = a_n^H G a_n; complex, as the echo-scaled model's (one compiled evaluate)
+        self.G = np.eye(self.basis.shape[1], dtype=complex)
         self.like = x
         self.s, self.clean = prob.ul_clean_terms(x.v)
         self.m = prob.echo_weights(x.v)  # (K, J): echo of location j in UE k's combiner

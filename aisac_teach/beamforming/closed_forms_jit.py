@@ -1,22 +1,25 @@
-"""The two scalar searches of the closed-form steps compiled (numba): the same arithmetic as the numpy statements.
+"""Three small kernels of ``method="fast"`` compiled (numba): the same arithmetic as their numpy statements.
 
-A psi = 1 slot of ``method="fast"`` runs about 15 receiver updates and 8 closed-form W steps,
-and in numpy half of each is a search over a few dozen numbers whose calls' overhead, not the
-arithmetic, sets the time (on the 12-antenna, 6-UE slots of ``benchmarks/bench_beamforming.py``:
-0.34 of 0.50 ms in :func:`~aisac_teach.beamforming.receivers.ul_combiners`, 0.5 of 0.55 ms in
-:func:`~aisac_teach.beamforming.steps.closed_form_wstep`):
+In numpy each of these is a few dozen calls on arrays of a few hundred numbers, so the calls'
+overhead, not the arithmetic, sets the time (measured on a 12-antenna, 6-UE slot of
+``benchmarks/bench_beamforming.py``):
 
 * :func:`pareto_lambda` is :func:`aisac_teach.beamforming.receivers.pareto_lambda`: each UE's
-  Pareto weight of the UL combiner (P6, eq. (18)), by the coarse and the refined grid;
+  Pareto weight of the psi = 1 UL combiner (P6, eq. (18)), by the coarse and the refined grid
+  (0.34 of the 0.50 ms of a call of ``ul_combiners``; about 15 calls a slot);
 * :func:`budget_multiplier` is :func:`aisac_teach.beamforming.steps.budget_multiplier`: the
   least ``mu >= 0`` of the W step's KKT condition (the quadratic transform's subproblem, eq. (17)
-  with the power budget (12d)), by bisection.
+  with the power budget (12d)), by bisection (0.5 of the 0.55 ms of a closed-form W step);
+* :func:`beam_model_evaluate` is ``polish._BeamModel.evaluate_numpy``: the objective, every
+  constraint of (P1a)-(P1d) and their exact gradients in the beams, which SLSQP calls thousands
+  of times a slot where the beam polish runs (0.24 ms a call in numpy, 0.02 ms compiled).
 
-The numpy functions stay where they are as the readable statement of each search and the
-reference of ``tests/test_closed_forms_jit.py``.  Each sum here runs from its first term, where
-numpy sums 8 or more terms pairwise, so the two agree to rounding, not always to the last bit;
-the machine code is cached as in :mod:`.dual_jit`, and ``NUMBA_DISABLE_JIT=1`` runs the same
-functions as plain Python.
+The numpy functions stay where they are as the readable statement of each and the reference of
+the tests (``tests/test_closed_forms_jit.py``, ``tests/test_polish.py``).  Each sum here runs from
+its first term, where numpy sums 8 or more terms pairwise and matrix products go to BLAS, so the
+two agree to rounding, not always to the last bit (and a local method such as SLSQP can then end
+at another KKT point: README, Measurements).  The machine code is cached as in :mod:`.dual_jit`;
+``NUMBA_DISABLE_JIT=1`` runs the same functions as plain Python.
 """
 
 from __future__ import annotations

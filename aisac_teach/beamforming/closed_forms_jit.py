@@ -30,7 +30,7 @@ import numpy as np
 
 from .dual_jit import _compiled
 
-__all__ = ["budget_multiplier", "pareto_lambda"]
+__all__ = ["beam_model_evaluate", "budget_multiplier", "pareto_lambda"]
 
 
 @_compiled

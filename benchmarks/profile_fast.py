@@ -2,10 +2,11 @@
 
 Usage::
 
-    python benchmarks/profile_fast.py [--slots 40] [--seed 0] [--kinds psi0,clean,echo] [--out FILE.md]
+    python benchmarks/profile_fast.py [--slots 40] [--seed 0] [--kinds psi0,clean,echo]
+        [--sensing-model paper|radar] [--out FILE.md]
 
 The slots are those of ``bench_beamforming.py`` (altitudes 60-350 m, random UE drops and cells,
-calibrated and printed thresholds), split by kind: ``psi0`` (psi = 0, either ``ul_qos``),
+calibrated and printed thresholds; the printed sensing channel, or ``--sensing-model radar``), split by kind: ``psi0`` (psi = 0, either ``ul_qos``),
 ``clean`` and ``echo`` (psi = 1 with that ``ul_qos``); the first ``--slots`` of each kind run.
 Each slot runs twice in this process, one run right after the other: unprofiled (the median wall
 time per slot) and under cProfile, which reports for every stage of :func:`aisac_teach.beamforming.fast.solve_fast`
@@ -51,6 +52,7 @@ STAGES = (
     ("dark starts (echo QoS)", "beamforming/dark.py", "dark_starts"),
     ("power rounds", "beamforming/fast.py", "_power_rounds"),
     ("beam polish (SLSQP)", "beamforming/polish.py", "beam_polish"),
+    ("· objective and gradients (compiled)", "beamforming/closed_forms_jit.py", "beam_model_evaluate"),
     ("slot state and constraint checks", "beamforming/problem.py", "state"),
 )
 
@@ -103,6 +105,8 @@ def main(argv=None) -> int:
     ap.add_argument("--slots", type=int, default=40, help="slots per kind (default 40)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--kinds", default="psi0,clean,echo", help=f"comma-separated, of {', '.join(KINDS)}")
+    ap.add_argument("--sensing-model", default="paper", choices=("paper", "radar"),
+                    help="the sensing channel of every slot (default paper, the printed one)")
     ap.add_argument("--out", default=None, help="also write the report to this markdown file")
     args = ap.parse_args(argv)
     kinds = [k for k in args.kinds.split(",") if k]
@@ -112,10 +116,13 @@ def main(argv=None) -> int:
     if args.slots < 1:
         ap.error(f"--slots must be a positive integer, got {args.slots}")
     pool = make_slots(12 * args.slots, args.seed)
+    if args.sensing_model != "paper":
+        pool = [{**s, "sensing_model": args.sensing_model} for s in pool]
     lines = ["# Where fast spends its time", "",
              f"`python benchmarks/profile_fast.py {' '.join(argv if argv is not None else sys.argv[1:])}` on "
              f"{platform.machine()}, {cpu_model()}, {os.cpu_count()} CPUs, Python {platform.python_version()}, "
-             f"aisac_teach {at.__version__}. Shares are of the profiled `solve_fast` time; stages nest.", ""]
+             f"aisac_teach {at.__version__}, the {'printed sensing channel' if args.sensing_model == 'paper' else 'radar sensing model'}. "
+             "Shares are of the profiled `solve_fast` time; stages nest.", ""]
     for kind in kinds:
         psi, ul_qos = KINDS[kind]
         slots = [s for s in pool if ul_qos is None or s["ul_qos"] == ul_qos][: args.slots]

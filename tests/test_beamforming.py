@@ -200,9 +200,7 @@ def _quick_radar_drop0():
 
 
 @pytest.mark.parametrize("case, gain", [
-    # h = 100 m, UE seed 4856, cell (15, 13): 79.3 -> 81.2 bit/s/Hz (62.1 -> 81.2 while the power step ran
-    # SLSQP on raw powers, which stopped at its start there: powers.power_step's scaling)
-    ("printed echo", 1.02),
+    ("printed echo", 1.2),  # h = 100 m, UE seed 4856, cell (15, 13): 62.1 -> 81.2 bit/s/Hz
     ("radar (9, 4)", 1.2),  # the quick preset's drop 0: 23.0 -> 36.4
     ("radar (4, 4)", 1.0),  # no gain; comparing right after step 3 once ended 9.5 % below "socp" here
 ])
@@ -220,9 +218,10 @@ def test_the_default_climb_is_never_below_the_socp_climb_and_gains_where_the_pol
     prob = SlotProblem.at(sc, q, 1)
     vals = []
     # the climbs are what is tested: without the priced starts, which reach a higher basin (89.2) from
-    # either climb at the printed echo slot (the next test), without the echo-scaled polish of the
-    # echo QoS's starts and phase 1's point (echo_polish.py), and without step 6's beam rounds where
-    # only DL floors bind after step 3; each of these lifts "socp" there as well
+    # either climb at the printed echo slot (the next test), and without the echo-scaled polish of the
+    # echo QoS's starts and phase 1's point (echo_polish.py), which lifts "socp" there from 62.1 to 74.9
+    # and without step 6's beam rounds where only DL floors bind after step 3, which lift "socp" there
+    # to 81.14 as well
     unpolished = lambda prob, x, **_: (x, [prob.state(x).objective_nats])  # noqa: E731
     finish = bf.fast.finish_point
     sensing_side_only = lambda *a, **k: finish(*a, **{**k, "dl_floors": False})  # noqa: E731

@@ -140,9 +140,8 @@ def test_psi_zero_is_refused():
 
 
 @pytest.mark.parametrize("ul_qos, altitude_m, seed, cell, before, after", [
-    # SLSQP on all beams with finite differences (benchmarks/audit_fast.py) reached 52.653 here; without
-    # the polish fast stopped at 49.35 until the power step's SLSQP worked on scaled powers (52.23 since)
-    ("clean", 60.0, 6827, (4, 16), 52.23, 52.6),
+    # SLSQP on all beams with finite differences (benchmarks/audit_fast.py) reached 52.653 here
+    ("clean", 60.0, 6827, (4, 16), 49.35, 52.6),
     # without the polish the SOCP path's basin moves with the dual search's last digits (147.81 with the
     # numpy search, 158.76 with the compiled one, dual_jit); with it fast ends at 159.98 from either
     ("echo", 100.0, 8458, (1, 11), None, 159.9),

@@ -134,21 +134,15 @@ def power_step(prob: SlotProblem, x: VectorBeams, max_iter: int = 100, tol: floa
     model = _PowerModel(prob, x)
     v0, _ = model.value_and_grad(model.p0)
     scale = max(abs(v0), 1.0)
-    # SLSQP works on u = p / s, s the start's powers (floored at 1e-3 of the largest): where phase 1
-    # leaves 1e-4 of P_max and the gradient spans 2e3 to 2e7, SLSQP on p stopped at its start after
-    # 5 iterations, reporting success, or moved, by the 14th digit of the start (printed echo slot 15
-    # of benchmarks/study_climb_length.py); on u it moves from either, and further (74.27 nats, 69.64 on p)
-    s = np.maximum(model.p0, 1e-3 * max(model.p0.max(), 1e-300))
 
-    def fun(u):
-        v, g = model.value_and_grad(s * u)
-        return -v / scale, -g * s / scale
+    def fun(p):
+        v, g = model.value_and_grad(p)
+        return -v / scale, -g / scale
 
-    res = minimize(fun, model.p0 / s, jac=True, method="SLSQP", bounds=[(0.0, 1.0 / si) for si in s],
-                   constraints=[{"type": "ineq", "fun": lambda u: model.c - model.A @ (s * u),
-                                 "jac": lambda u: -model.A * s}],
+    res = minimize(fun, model.p0, jac=True, method="SLSQP", bounds=[(0.0, 1.0)] * model.p0.size,
+                   constraints=[{"type": "ineq", "fun": lambda p: model.c - model.A @ p, "jac": lambda p: -model.A}],
                    options={"maxiter": max_iter, "ftol": 1e-12})
-    y = model.beams(x, s * res.x)
+    y = model.beams(x, res.x)
     st_y, st_x = prob.state(y), prob.state(x)
     if st_y.feasible and st_y.objective_nats > st_x.objective_nats + tol * max(abs(st_x.objective_nats), 1.0):
         return y

@@ -56,7 +56,10 @@ def make(s):
     if s["literal_thresholds"]:
         kw.update(sinr_dl_min_db=0.3, sinr_ul_min_db=0.3)
     sc = at.Scenario.paper(seed=s["ue_seed"], params=at.SystemParams.paper(**kw))
-    return sc, sc.position_of(*s["cell"])
+    q = sc.position_of(*s["cell"])
+    if "shift_m" in s:  # benchmarks/stability.py: the cell centre moved along x by that many metres
+        q = q + np.array([s["shift_m"], 0.0])
+    return sc, q
 
 def run(slots, psi, method, options=None):
     run_one(slots[0], psi, method, options)  # warm-up, untimed

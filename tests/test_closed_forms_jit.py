@@ -100,3 +100,29 @@ def test_budget_multiplier_is_zero_where_the_unconstrained_maximiser_fits():
     # a budget of 0.5 instead: the least mu > 0 meets it with equality
     mu = cj.budget_multiplier(lam, zz, 0.5)
     assert np.sum(zz / (lam + mu) ** 2) == pytest.approx(0.5, rel=1e-12)
+
+
+@pytest.mark.parametrize("constrain_echo", [False, True])
+def test_the_compiled_combiners_are_numpys(constrain_echo):
+    """receivers.pareto_combiners (numpy) against closed_forms_jit.pareto_combiners: the same combiners up to
+    a phase, to the echo's conditioning (the SINRs they give agree to ~1e-8: tests/test_receivers.py)."""
+    for h_m, seed, cell in ((60.0, 3, (2, 16)), (100.0, 4856, (15, 13)), (250.0, 77, (9, 4)), (350.0, 5, (0, 0))):
+        p = at.SystemParams.paper(altitude_m=h_m)
+        sc = at.Scenario.paper(seed=seed, params=p)
+        prob = SlotProblem.at(sc, sc.position_of(*cell), 1)
+        rng = np.random.default_rng(seed)
+        for dark in (False, True):
+            w = (rng.normal(size=(p.K, p.Q)) + 1j * rng.normal(size=(p.K, p.Q))) / np.sqrt(2 * p.K * p.Q)
+            S = p.pmax_w * (w.T @ w.conj() + np.eye(p.Q) / (2 * p.Q))
+            F = receivers.echo_factor(prob.ch, S)
+            if dark:
+                F[:, 0] = 0.0  # a location whose direction carries no power
+            B_clean, _ = receivers.ul_interference_covariances(p, prob.ch, S, 0)
+            _, w1, w2 = p.rate_weights(1)
+            args = (B_clean, F, prob.ch.h, p.ue_power_w, p.sinr_ul_min, w1, w2, constrain_echo)
+            ref = receivers.pareto_combiners(*args)
+            got = cj.pareto_combiners(*args, receivers._LAM_GRID, receivers._LAM_FINE)
+            assert got.shape == ref.shape
+            np.testing.assert_allclose(np.linalg.norm(got, axis=1), 1.0, rtol=1e-12)
+            overlap = np.abs(np.sum(got.conj() * ref, axis=1))  # |<got, ref>| = 1 for the same direction
+            np.testing.assert_allclose(overlap, 1.0, rtol=0, atol=1e-9)

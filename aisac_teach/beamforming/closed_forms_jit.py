@@ -30,7 +30,7 @@ import numpy as np
 
 from .dual_jit import _compiled
 
-__all__ = ["beam_model_evaluate", "budget_multiplier", "pareto_lambda"]
+__all__ = ["beam_model_evaluate", "budget_multiplier", "pareto_combiners", "pareto_lambda"]
 
 
 @_compiled
@@ -232,3 +232,73 @@ def beam_model_evaluate(z, C, G, s, clean, m, a, un, const, a0, a1, gam_dl, gam_
                 grads[f, i * r + t] = 2.0 * g.real
                 grads[f, n + i * r + t] = 2.0 * g.imag
     return obj, grads[M].copy(), cons, grads[:M].copy()
+
+
+@_compiled
+def _forward(L, b):
+    """``L^{-1} b`` for a lower-triangular L (Q, Q) and b (Q, n)."""
+    Q, n = b.shape
+    x = np.empty((Q, n), np.complex128)
+    for c in range(n):
+        for i in range(Q):
+            acc = b[i, c]
+            for t in range(i):
+                acc -= L[i, t] * x[t, c]
+            x[i, c] = acc / L[i, i]
+    return x
+
+
+@_compiled
+def _backward_conj(L, b):
+    """``L^{-H} b`` for a lower-triangular L (Q, Q) and a vector b (Q,)."""
+    Q = b.size
+    x = np.empty(Q, np.complex128)
+    for i in range(Q - 1, -1, -1):
+        acc = b[i]
+        for t in range(i + 1, Q):
+            acc -= np.conj(L[t, i]) * x[t]
+        x[i] = acc / np.conj(L[i, i])
+    return x
+
+
+@_compiled
+def pareto_combiners(B_clean, F, h, pk, th, w1, w2, constrain_echo, grid, n_fine):
+    """The psi = 1 UL combiners (K, Q), unit norm: :func:`aisac_teach.beamforming.receivers.pareto_combiners`.
+
+    Per UE: the Cholesky factor of ``B_clean[k]``, the SVD of ``L^{-1} F`` (LAPACK's, as numpy's),
+    the Pareto weight of :func:`pareto_lambda`, then ``L^{-H}`` of the whitened combiner; the
+    triangular solves are written out (numpy's ``solve`` factors L again).
+    """
+    K, Q = h.shape
+    J = F.shape[1]
+    out = np.empty((K, Q), np.complex128)
+    mu = np.ones((1, J + 1))
+    c2 = np.empty((1, J + 1))
+    rhs = np.empty((Q, J + 1), np.complex128)
+    for k in range(K):
+        L = np.linalg.cholesky(B_clean[k])
+        for i in range(Q):
+            rhs[i, 0] = h[k, i]
+            for j in range(J):
+                rhs[i, j + 1] = F[i, j]
+        Z = _forward(L, rhs)
+        ht = Z[:, 0].copy()
+        e, sv, _ = np.linalg.svd(np.ascontiguousarray(Z[:, 1:]), full_matrices=False)
+        c = np.zeros(J, np.complex128)  # c = e^H ht, h_perp = ht - e c: ht's part off the echo span
+        h_perp = ht.copy()
+        for j in range(J):
+            for i in range(Q):
+                c[j] += np.conj(e[i, j]) * ht[i]
+            for i in range(Q):
+                h_perp[i] -= e[i, j] * c[j]
+        for j in range(J):
+            mu[0, j] = 1.0 + sv[j] ** 2
+            c2[0, j] = abs(c[j]) ** 2
+        c2[0, J] = np.sum(np.abs(h_perp) ** 2)
+        lam = pareto_lambda(mu, c2, pk, th, w1, w2, constrain_echo, grid, n_fine)[0]
+        white = h_perp.copy()
+        for j in range(J):
+            white += e[:, j] * (c[j] / (1.0 + lam * (mu[0, j] - 1.0)))
+        v = _backward_conj(L, white)
+        out[k] = v / np.sqrt(np.sum(np.abs(v) ** 2))
+    return out

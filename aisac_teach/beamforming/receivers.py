@@ -33,6 +33,7 @@ __all__ = [
     "ul_combiners",
     "sensing_combiners",
     "mvdr",
+    "pareto_combiners",
     "pareto_lambda",
 ]
 
@@ -114,16 +115,26 @@ def ul_combiners(params, ch: Channels, S, psi: int, qos: str | None = None) -> n
     qos = params.ul_qos if qos is None else qos
     w_dl, w1, w2 = params.rate_weights(psi)
     pk, th = params.ue_power_w, params.sinr_ul_min
-    L_clean, e, mu, c, h_perp = _pareto_basis(B_clean, echo_factor(ch, S), h)
+    # the compiled twin of pareto_combiners (closed_forms_jit: in numpy the calls' overhead was most of the time)
+    return closed_forms_jit.pareto_combiners(B_clean, echo_factor(ch, S), h, pk, th, w1, w2, qos == "echo",
+                                             _LAM_GRID, _LAM_FINE)
+
+
+def pareto_combiners(B_clean, F, h, pk, th, w1, w2, constrain_echo) -> np.ndarray:
+    """The psi = 1 combiners of :func:`ul_combiners` (K, Q), unit norm, from ``B_clean``, the echo factor F and h.
+
+    The numpy statement: the pencil on J + 1 directions (:func:`_pareto_basis`), each UE's
+    weight on its Pareto front (:func:`pareto_lambda`), and the combiner of that weight.
+    :func:`ul_combiners` runs its compiled twin, :func:`aisac_teach.beamforming.closed_forms_jit.pareto_combiners`.
+    """
+    L_clean, e, mu, c, h_perp = _pareto_basis(B_clean, F, h)
     c2 = np.concatenate([np.abs(c) ** 2, np.sum(np.abs(h_perp) ** 2, axis=1, keepdims=True)], axis=1)
-    # the compiled twin of pareto_lambda (closed_forms_jit: numpy's overhead was two thirds of this function)
-    best_lam = closed_forms_jit.pareto_lambda(mu, c2, pk, th, w1, w2, qos == "echo", _LAM_GRID, _LAM_FINE)
+    best_lam = pareto_lambda(mu, c2, pk, th, w1, w2, constrain_echo)
     d = 1.0 / (1.0 + best_lam[:, None] * (mu[:, :-1] - 1.0))
     # whitened: e diag(d) c + h_perp (d = 1 off the echo span), then back through L^-H
     white = np.einsum("kai,ki->ka", e, d * c) + h_perp
     best = np.linalg.solve(np.swapaxes(L_clean, -1, -2).conj(), white[..., None])[..., 0]
     return best / np.linalg.norm(best, axis=1, keepdims=True)
-
 
 def pareto_lambda(mu, c2, pk, th, w1, w2, constrain_echo, grid=_LAM_GRID, n_fine=_LAM_FINE) -> np.ndarray:
     """Each UE's weight lam (K,) on the Pareto front of :func:`ul_combiners`, by a grid, then a finer one.

@@ -1,4 +1,4 @@
-"""Three small kernels of ``method="fast"`` compiled (numba): the same arithmetic as their numpy statements.
+"""Small kernels of ``method="fast"`` compiled (numba): the same arithmetic as their numpy statements.
 
 In numpy each of these is a few dozen calls on arrays of a few hundred numbers, so the calls'
 overhead, not the arithmetic, sets the time (measured on a 12-antenna, 6-UE slot of
@@ -7,6 +7,9 @@ overhead, not the arithmetic, sets the time (measured on a 12-antenna, 6-UE slot
 * :func:`pareto_lambda` is :func:`aisac_teach.beamforming.receivers.pareto_lambda`: each UE's
   Pareto weight of the psi = 1 UL combiner (P6, eq. (18)), by the coarse and the refined grid
   (0.34 of the 0.50 ms of a call of ``ul_combiners``; about 15 calls a slot);
+* :func:`pareto_combiners` is :func:`aisac_teach.beamforming.receivers.pareto_combiners`: the
+  whole psi = 1 combiner per UE (the pencil on J + 1 directions, :func:`pareto_lambda`, the
+  combiner of the weight found), with the triangular solves written out;
 * :func:`budget_multiplier` is :func:`aisac_teach.beamforming.steps.budget_multiplier`: the
   least ``mu >= 0`` of the W step's KKT condition (the quadratic transform's subproblem, eq. (17)
   with the power budget (12d)), by bisection (0.5 of the 0.55 ms of a closed-form W step);

@@ -115,6 +115,24 @@ def make_slots(n: int, seed: int) -> list[dict]:
     return slots
 
 
+
+#: How a report names each sensing model of ``--sensing-model`` (this benchmark, profile_fast.py, stability.py).
+MODEL_TEXT = {"paper": "the printed sensing channel", "radar": "the radar sensing model"}
+
+
+def select_slots(n: int, seed: int, ul_qos: str = "both", sensing_model: str = "paper") -> list[dict]:
+    """:func:`make_slots`, keeping one ``ul_qos`` reading (unless ``"both"``) and tagged with a sensing model.
+
+    The printed model leaves the slots untagged, so a baseline older than the ``sensing_model``
+    field runs them as before.
+    """
+    slots = make_slots(n, seed)
+    if ul_qos != "both":
+        slots = [s for s in slots if s["ul_qos"] == ul_qos]
+    if sensing_model != "paper":
+        slots = [{**s, "sensing_model": sensing_model} for s in slots]
+    return slots
+
 def run_here(slots, psi, method, options=None):
     ns: dict = {"__name__": "bench_worker"}
     exec(WORKER, ns)
@@ -247,11 +265,7 @@ def main(argv=None) -> int:
     sys.path.insert(0, str(ROOT))
     import aisac_teach as at
 
-    slots = make_slots(args.slots, args.seed)
-    if args.ul_qos != "both":
-        slots = [s for s in slots if s["ul_qos"] == args.ul_qos]
-    if args.sensing_model != "paper":
-        slots = [{**s, "sensing_model": args.sensing_model} for s in slots]
+    slots = select_slots(args.slots, args.seed, args.ul_qos, args.sensing_model)
     extra = (f" --ul-qos {args.ul_qos}" if args.ul_qos != "both" else "") + \
         (f" --sensing-model {args.sensing_model}" if args.sensing_model != "paper" else "") + \
         (f" --repeats {args.repeats}" if args.repeats > 1 else "")
@@ -266,7 +280,7 @@ def main(argv=None) -> int:
         f"{args.repeats} repeats in turn, the order reversed each time; a slot's time is the least). Slots: "
         f"altitudes {', '.join(f'{a:.0f}' for a in ALTITUDES_M)} m, random UE drops and cells, "
         f"{'both `ul_qos`' if args.ul_qos == 'both' else f'`ul_qos={args.ul_qos}` only'}, calibrated and printed "
-        f"(0.3 dB) thresholds, {'the printed sensing channel' if args.sensing_model == 'paper' else 'the radar sensing model'}.",
+        f"(0.3 dB) thresholds, {MODEL_TEXT[args.sensing_model]}.",
         "",
         "| psi | method | slots | median wall ms/slot | median CPU ms/slot | max wall s | median throughput | feasible |",
         "| --- | --- | --- | --- | --- | --- | --- | --- |",

@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_beamforming import WORKER, cpu_model, make_slots  # noqa: E402  (the same slots as the speed benchmark)
+from bench_beamforming import MODEL_TEXT, WORKER, cpu_model, select_slots  # noqa: E402  (the same slots as the speed benchmark)
 
 import aisac_teach as at  # noqa: E402
 
@@ -116,13 +116,11 @@ def main(argv=None) -> int:
         ap.error(f"--kinds must be a comma-separated list of {', '.join(KINDS)}, got {args.kinds!r}")
     if args.slots < 1:
         ap.error(f"--slots must be a positive integer, got {args.slots}")
-    pool = make_slots(12 * args.slots, args.seed)
-    if args.sensing_model != "paper":
-        pool = [{**s, "sensing_model": args.sensing_model} for s in pool]
+    pool = select_slots(12 * args.slots, args.seed, sensing_model=args.sensing_model)
     lines = ["# Where fast spends its time", "",
              f"`python benchmarks/profile_fast.py {' '.join(argv if argv is not None else sys.argv[1:])}` on "
              f"{platform.machine()}, {cpu_model()}, {os.cpu_count()} CPUs, Python {platform.python_version()}, "
-             f"aisac_teach {at.__version__}, the {'printed sensing channel' if args.sensing_model == 'paper' else 'radar sensing model'}. "
+             f"aisac_teach {at.__version__}, {MODEL_TEXT[args.sensing_model]}. "
              "Shares are of the profiled `solve_fast` time; stages nest.", ""]
     for kind in kinds:
         psi, ul_qos = KINDS[kind]

@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_beamforming import Worker, cpu_model, make_slots, write_report  # noqa: E402
+from bench_beamforming import MODEL_TEXT, Worker, cpu_model, select_slots, write_report  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_SHIFTS_M = (-1e-7, -1e-9, 1e-9, 2e-9, 1e-7)
@@ -89,11 +89,7 @@ def main(argv=None) -> int:
         ap.error(f"--shifts-m must be comma-separated numbers (metres), got {args.shifts_m!r}")
     if not shifts or any(not np.isfinite(d) or d == 0.0 or abs(d) > 1e-3 for d in shifts):
         ap.error(f"--shifts-m must be nonzero moves of at most 1e-3 m, got {args.shifts_m!r}")
-    slots = make_slots(args.slots, args.seed)
-    if args.ul_qos != "both":
-        slots = [s for s in slots if s["ul_qos"] == args.ul_qos]
-    if args.sensing_model != "paper":
-        slots = [{**s, "sensing_model": args.sensing_model} for s in slots]
+    slots = select_slots(args.slots, args.seed, args.ul_qos, args.sensing_model)
     trees = {"fast": ROOT} | ({"main fast": Path(args.main)} if args.main else {})
     results = {}
     for name, root in trees.items():
@@ -107,7 +103,7 @@ def main(argv=None) -> int:
     lines = ["# How far fast moves when the UAV moves by nanometres", "",
              f"`python benchmarks/stability.py {flags}` on {platform.machine()}, {cpu_model()}, {os.cpu_count()} CPUs, "
              f"Python {platform.python_version()}: {len(slots)} slots of `bench_beamforming.py --seed {args.seed}` "
-             f"(psi = {args.psi}, `ul_qos` {args.ul_qos}, the {args.sensing_model} sensing model), each at its cell "
+             f"(psi = {args.psi}, `ul_qos` {args.ul_qos}, {MODEL_TEXT[args.sensing_model]}), each at its cell "
              f"centre and moved along x by {', '.join(f'{d:g}' for d in shifts)} m; "
              + ("this checkout and `" + str(args.main) + "` (main fast)" if args.main else "this checkout") + ".", ""]
     for name in trees:

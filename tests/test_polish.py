@@ -4,10 +4,12 @@ import numpy as np
 import pytest
 
 import aisac_teach as at
+from aisac_teach.beamforming import SlotProblem
 from aisac_teach.beamforming.fast import solve_fast
 from aisac_teach.beamforming.echo_polish import _ScaledBeamModel, echo_metric
 from aisac_teach.beamforming.polish import _BeamModel, beam_polish
 
+from nanometre import median_over_moves
 from test_powers import beams_with_sensing, slot
 
 
@@ -141,6 +143,8 @@ def test_psi_zero_is_refused():
 
 @pytest.mark.parametrize("ul_qos, altitude_m, seed, cell, before, after", [
     # SLSQP on all beams with finite differences (benchmarks/audit_fast.py) reached 52.653 here
+    # (without the polish fast gives 49.35 at four of stability.py's six positions, and 50.03 and 49.64 at
+    # the others: that start is pinned on the median over them)
     ("clean", 60.0, 6827, (4, 16), 49.35, 52.6),
     # without the polish the SOCP path's basin moves with the dual search's last digits (147.81 with the
     # numpy search, 158.76 with the compiled one, dual_jit); with it fast ends at 159.98 from either
@@ -161,7 +165,11 @@ def test_fast_turns_directions_where_sensing_and_dl_floors_bind(ul_qos, altitude
     if before is None:  # the start without the polish is not pinned: its basin is fragile here
         assert thr_new.throughput >= max(after, thr_old.throughput)
     else:
-        assert thr_old.throughput == pytest.approx(before, abs=0.01)
+        def unpolished(p):
+            pr = SlotProblem.at(sc, p, 1)
+            return at.evaluate(sc, p, pr.to_beams(solve_fast(pr, beam_rounds=0, constrained="socp").x), 1).throughput
+
+        assert median_over_moves(unpolished, q) == pytest.approx(before, abs=0.01)
         assert thr_new.throughput >= after
 
 

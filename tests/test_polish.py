@@ -4,10 +4,12 @@ import numpy as np
 import pytest
 
 import aisac_teach as at
+from aisac_teach.beamforming import SlotProblem
 from aisac_teach.beamforming.fast import solve_fast
 from aisac_teach.beamforming.echo_polish import _ScaledBeamModel, echo_metric
 from aisac_teach.beamforming.polish import _BeamModel, beam_polish
 
+from nanometre import median_over_moves
 from test_powers import beams_with_sensing, slot
 
 
@@ -45,6 +47,19 @@ def test_objective_and_constraints_equal_the_slot_model(any_beam_model):
         st = prob.state(model.unpack(z))
         assert obj == pytest.approx(st.objective_nats, rel=1e-12)
         np.testing.assert_allclose(cons, _model_order(prob, st), rtol=1e-7, atol=1e-10)
+
+
+def test_the_compiled_evaluation_is_the_numpy_statement(any_beam_model):
+    """``evaluate`` (closed_forms_jit.beam_model_evaluate) against ``evaluate_numpy``, term by term, off x too."""
+    prob, x, model = any_beam_model
+    rng = np.random.default_rng(5)
+    z0 = model.pack(x)
+    for z in [z0] + [z0 * rng.uniform(0.3, 1.5) + 0.1 * rng.standard_normal(z0.size) for _ in range(4)]:
+        got, ref = model.evaluate(z), model.evaluate_numpy(z)
+        assert got[0] == pytest.approx(ref[0], rel=1e-13)
+        for a, b in zip(got[1:], ref[1:]):
+            assert a.shape == b.shape
+            np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-12 * max(np.abs(b).max(), 1.0))
 
 
 def test_packing_projects_onto_the_channel_span_without_changing_any_sinr(any_beam_model):
@@ -128,6 +143,8 @@ def test_psi_zero_is_refused():
 
 @pytest.mark.parametrize("ul_qos, altitude_m, seed, cell, before, after", [
     # SLSQP on all beams with finite differences (benchmarks/audit_fast.py) reached 52.653 here
+    # (without the polish fast gives 49.35 at four of stability.py's six positions, and 50.03 and 49.64 at
+    # the others: that start is pinned on the median over them)
     ("clean", 60.0, 6827, (4, 16), 49.35, 52.6),
     # without the polish the SOCP path's basin moves with the dual search's last digits (147.81 with the
     # numpy search, 158.76 with the compiled one, dual_jit); with it fast ends at 159.98 from either
@@ -148,5 +165,24 @@ def test_fast_turns_directions_where_sensing_and_dl_floors_bind(ul_qos, altitude
     if before is None:  # the start without the polish is not pinned: its basin is fragile here
         assert thr_new.throughput >= max(after, thr_old.throughput)
     else:
-        assert thr_old.throughput == pytest.approx(before, abs=0.01)
+        def unpolished(p):
+            pr = SlotProblem.at(sc, p, 1)
+            return at.evaluate(sc, p, pr.to_beams(solve_fast(pr, beam_rounds=0, constrained="socp").x), 1).throughput
+
+        assert median_over_moves(unpolished, q) == pytest.approx(before, abs=0.01)
         assert thr_new.throughput >= after
+
+
+def test_after_step_3_the_beam_rounds_run_where_only_dl_floors_bind():
+    """benchmarks/audit_fast.py --seed 31 --scaled: radar model, echo QoS, h = 100 m, UE seed 4243, cell (13, 2).
+
+    fast ended at 65.530 there and SLSQP from its point at 66.212: the final point binds only DL
+    floors, and the beam rounds of step 6 ran only where the sensing side binds.
+    """
+    params = at.SystemParams.paper(altitude_m=100.0, ul_qos="echo", sensing_model="radar")
+    sc = at.Scenario.paper(seed=4243, params=params)
+    q = sc.position_of(13, 2)
+    res = at.optimize_beamforming(sc, q, 1, "fast")
+    assert any("phase 1 and the constrained ascent" in n for n in res.notes)
+    assert res.feasible and at.evaluate(sc, q, res.beams, 1).feasible
+    assert res.throughput >= 66.2

@@ -33,7 +33,7 @@ from __future__ import annotations
 import numpy as np
 
 from .blas import single_blas_thread
-from .polish import _MARGIN, _BeamModel
+from .polish import _BeamModel, beam_polish
 from .powers import power_step
 from .problem import SlotProblem, VectorBeams
 from .steps import update_receivers
@@ -69,8 +69,7 @@ class _ScaledBeamModel(_BeamModel):
         self.T = (V * ev ** -0.5) @ V.conj().T
         self.T_inv = (V * ev ** 0.5) @ V.conj().T
         self.C = self.C @ self.T.conj()
-        self.G = self.T.conj().T @ self.T
-        self._budget_row = prob.K * (2 if prob.echo_qos else 1)  # (P1d) in evaluate's constraint order
+        self.G = self.T.conj().T @ self.T  # the parent's evaluate uses it for (P1d) and its gradient
 
     def pack(self, x: VectorBeams) -> np.ndarray:
         a = np.concatenate([x.w, x.r]) @ self.basis.conj()
@@ -84,48 +83,16 @@ class _ScaledBeamModel(_BeamModel):
         y.w, y.r = B[:self.K].copy(), B[self.K:].copy()
         return y
 
-    def _real_grads(self, B, Y, dP, dnorm):
-        g = np.swapaxes(dP * Y[None], 1, 2) @ self.C + dnorm[:, :, None] * (B @ self.G.T)[None]
-        g = g.reshape(g.shape[0], -1)
-        return np.hstack([2.0 * g.real, 2.0 * g.imag])
-
-    def evaluate(self, z):
-        obj, grad, cons, jac = super().evaluate(z)
-        n = z.size // 2
-        B = (z[:n] + 1j * z[n:]).reshape(self.N, -1)
-        cons = cons.copy()
-        cons[self._budget_row] = 1.0 - float(np.real(np.einsum("na,ab,nb->", B.conj(), self.G, B)))
-        return obj, grad, cons, jac
-
 
 def _slsqp_round(prob: SlotProblem, x: VectorBeams, st_x, max_iter: int, ftol: float):
-    """One SLSQP run in the echo-scaled coordinates of x's combiners: the best feasible iterate above x, or None."""
-    from scipy.optimize import minimize
+    """One SLSQP run in the echo-scaled coordinates of x's combiners: the best feasible iterate above x, or None.
 
-    model = _ScaledBeamModel(prob, x, echo_metric(prob, x))
-    scale = max(abs(st_x.objective_nats), 1.0)
-    best = [st_x.objective_nats, None]
-    memo = {}
-
-    def ev(z):
-        key = z.tobytes()
-        if key not in memo:
-            memo.clear()
-            memo[key] = model.evaluate(z)
-        return memo[key]
-
-    def keep(z):  # SLSQP's iterates may leave the feasible set: keep the best one inside it
-        y = model.unpack(z)
-        st = prob.state(y)
-        if st.feasible and st.objective_nats > best[0]:
-            best[:] = [st.objective_nats, y]
-
-    res = minimize(lambda z: (-ev(z)[0] / scale, -ev(z)[1] / scale), model.pack(x), jac=True, method="SLSQP",
-                   callback=keep, constraints=[{"type": "ineq", "fun": lambda z: ev(z)[2] - _MARGIN,
-                                                "jac": lambda z: ev(z)[3]}],
-                   options={"maxiter": max_iter, "ftol": ftol})
-    keep(res.x)
-    return best[1]
+    :func:`aisac_teach.beamforming.polish.beam_polish` in those coordinates, with no patience
+    (each round runs its ``max_iter`` iterations) and any gain kept.
+    """
+    out = beam_polish(prob, x, max_iter=max_iter, tol=0.0, ftol=ftol, state=st_x, patience=max_iter + 1,
+                      model=_ScaledBeamModel(prob, x, echo_metric(prob, x)))
+    return None if out is None else out[0]
 
 
 @single_blas_thread

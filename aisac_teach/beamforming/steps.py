@@ -135,8 +135,8 @@ def closed_form_wstep(beta, Phi, power=1.0):
     """Maximiser of ``sum_k 2 Re(beta_k^H w_k) - w_k^H Phi w_k`` under ``sum ||w_k||^2 <= power``.
 
     ``w_k = (Phi + mu I)^{-1} beta_k`` with the least ``mu >= 0`` that meets the budget
-    (KKT of a concave quadratic over a ball): :func:`budget_multiplier` in Phi's eigenbasis,
-    run compiled (:func:`aisac_teach.beamforming.closed_forms_jit.budget_multiplier`).
+    (KKT of a concave quadratic over a ball): ``steps.budget_multiplier`` in Phi's eigenbasis,
+    run compiled (``closed_forms_jit.budget_multiplier``).
     """
     lam, U = np.linalg.eigh(Phi)
     lam = lam.clip(min=0.0)

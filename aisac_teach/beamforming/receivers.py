@@ -136,6 +136,7 @@ def pareto_combiners(B_clean, F, h, pk, th, w1, w2, constrain_echo) -> np.ndarra
     best = np.linalg.solve(np.swapaxes(L_clean, -1, -2).conj(), white[..., None])[..., 0]
     return best / np.linalg.norm(best, axis=1, keepdims=True)
 
+
 def pareto_lambda(mu, c2, pk, th, w1, w2, constrain_echo, grid=_LAM_GRID, n_fine=_LAM_FINE) -> np.ndarray:
     """Each UE's weight lam (K,) on the Pareto front of :func:`ul_combiners`, by a grid, then a finer one.
 

@@ -115,7 +115,6 @@ def make_slots(n: int, seed: int) -> list[dict]:
     return slots
 
 
-
 #: How a report names each sensing model of ``--sensing-model`` (this benchmark, profile_fast.py, stability.py).
 MODEL_TEXT = {"paper": "the printed sensing channel", "radar": "the radar sensing model"}
 
@@ -132,6 +131,7 @@ def select_slots(n: int, seed: int, ul_qos: str = "both", sensing_model: str = "
     if sensing_model != "paper":
         slots = [{**s, "sensing_model": sensing_model} for s in slots]
     return slots
+
 
 def run_here(slots, psi, method, options=None):
     ns: dict = {"__name__": "bench_worker"}

@@ -52,7 +52,7 @@ STAGES = (
     ("dark starts (echo QoS)", "beamforming/dark.py", "dark_starts"),
     ("power rounds", "beamforming/fast.py", "_power_rounds"),
     ("beam polish (SLSQP)", "beamforming/polish.py", "beam_polish"),
-    # the compiled evaluation of branch keyed24 (closed_forms_jit.py); a stage that never ran is not reported
+    # the beam polish's compiled evaluation (closed_forms_jit.py); a stage that never ran is not reported
     ("· objective and gradients (compiled)", "beamforming/closed_forms_jit.py", "beam_model_evaluate"),
     ("slot state and constraint checks", "beamforming/problem.py", "state"),
 )

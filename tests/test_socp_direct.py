@@ -4,15 +4,15 @@ import numpy as np
 import pytest
 
 import aisac_teach as at
-from aisac_teach.beamforming import steps
+from aisac_teach.beamforming import socp_direct, steps
 from aisac_teach.beamforming.problem import SlotProblem
 from aisac_teach.beamforming.socp import get_wstep
 from aisac_teach.beamforming.socp_direct import solve_surrogate_step
 from aisac_teach.channels import channels
 
 
-def _point(model, ul_qos, altitude_m, cell, seed):
-    params = at.SystemParams.paper(altitude_m=altitude_m, ul_qos=ul_qos, sensing_model=model)
+def _point(model, ul_qos, altitude_m, cell, seed, **shape):
+    params = at.SystemParams.paper(altitude_m=altitude_m, ul_qos=ul_qos, sensing_model=model, **shape)
     sc = at.Scenario.paper(seed=seed, params=params)
     prob = SlotProblem(sc.params, channels(sc, sc.position_of(*cell)), 1)
     rng = np.random.default_rng(seed)
@@ -56,6 +56,37 @@ def test_same_optimum_as_cvxpy(model, echo, sensing, altitude_m, cell, seed):
     assert np.all(st.sinr_dl >= prob.gamma_dl * (1 - 1e-5))
     if echo:
         assert np.all(st.sinr_ul_echo >= prob.gamma_ul * (1 - 1e-5))
+
+
+@pytest.mark.parametrize("shape", [
+    dict(K=2, Q=8, sensing_locations=((375.0, 175.0),)),  # span of dimension 3 of 8: the reduction bites
+    dict(K=6, Q=4),  # K + J > Q: the span is all of C^Q
+    dict(K=3, Q=6, sensing_locations=((375.0, 175.0), (375.0, 725.0), (775.0, 275.0))),  # K + J = Q
+])
+def test_same_optimum_as_cvxpy_other_shapes(shape):
+    """The span coordinates (``_span_basis``) hold for every shape: r < Q, r = Q, K + J > Q."""
+    prob, x = _point("radar", "echo", 150.0, (4, 12), 3, **shape)
+    assert socp_direct._span_basis(prob.hd, prob.b).shape[1] == min(prob.K + prob.J, prob.Q)
+    for echo, sensing in [(False, False), (True, True)]:
+        if echo and steps._echo_weights(prob, x) is None:
+            continue
+        ref, new = _both(prob, x, echo, sensing)
+        assert (ref[0] is None) == (new[0] is None), (ref[2], new[2])
+        if ref[0] is not None:
+            assert new[3] == pytest.approx(ref[3], rel=1e-5, abs=1e-7)
+            assert new[0].shape == (prob.K, prob.Q) and new[1].shape == (prob.J, prob.Q)
+
+
+def test_span_basis_keeps_every_projection():
+    """A beam and its projection onto the span give the same ``c^H z`` for every hd_k and b_j, and no more power."""
+    prob, _ = _point("paper", "clean", 100.0, (10, 10), 0, K=2, Q=8, sensing_locations=((375.0, 175.0),))
+    B = socp_direct._span_basis(prob.hd, prob.b)
+    np.testing.assert_allclose(B.conj().T @ B, np.eye(B.shape[1]), atol=1e-12)
+    z = np.random.default_rng(1).normal(size=prob.Q) + 1j * np.random.default_rng(2).normal(size=prob.Q)
+    zp = B @ (B.conj().T @ z)
+    C = np.vstack([prob.hd, prob.b])
+    np.testing.assert_allclose(C.conj() @ zp, C.conj() @ z, rtol=1e-10, atol=1e-12)
+    assert np.linalg.norm(zp) < np.linalg.norm(z)
 
 
 def test_objective_value_is_the_surrogate_at_the_solution():

@@ -6,8 +6,12 @@ The same SOCP as :class:`aisac_teach.beamforming.socp.WStepSOCP` with ``mode="su
 cvxpy.  cvxpy splits every complex entry into its own 3-dimensional cone (775
 variables, 1679 rows and 270 cones for K = 6, Q = 12, J = 3); here
 
-* the variable is ``x = [Re z_c; Im z_c]`` for every column ``z_c`` of ``[w, r]``
-  (2 Q (K + psi J) reals), so ``h^H z`` is two real rows;
+* the beams are written in an orthonormal basis B (Q, r) of span{hd_1..hd_K, b_1..b_J}
+  (r = min(K + J, Q)), rotated to the eigenvectors of the surrogate's Phi there:
+  ``z_c = B a_c`` (:func:`_span_basis`; the part of a beam outside that span only spends power);
+  the variable is ``x = [Re a_c; Im a_c]`` for every column ``z_c`` of ``[w, r]``
+  (2 r (K + psi J) reals), so ``h^H z = (B^H h)^H a`` is two real rows, ``||z|| = ||a||``, and
+  the quadratic ``z^H Phi z = sum_i lambda_i |a_i|^2`` is a diagonal P, with no auxiliary rows;
 * the two quadratic patterns every echo and sensing constraint uses are auxiliaries
   with one rotated cone each:
   ``e_j >= sum_c |b_j^H z_c|^2`` (the echo of location j: all beams, ``b_j^H S b_j``)
@@ -19,8 +23,8 @@ variables, 1679 rows and 270 cones for K = 6, Q = 12, J = 3); here
 * (12b) is one cone per UE, ``||sqrt(gamma) [hd_k^H w_i (i != k), hd_k^H r_j, 1]|| <=
   Re(hd_k^H w_k)`` (a common phase per beam is free), and (12d) one cone ``||x|| <= 1``.
 
-That is about half the nonzeros, a tenth of the cones, and 3-5x less time per step (measured: 7-26 ms against 22-90 ms
-through cvxpy, tests/test_socp_direct.py cases).
+That is about a fifth of the nonzeros, a tenth of the cones, and 6-10x less time per step than
+through cvxpy (``benchmarks/results/socp_step.md`` and ``socp_step_span.md``).
 The phase-1 modes (rare: once per slot at most) stay in :mod:`aisac_teach.beamforming.socp`.
 """
 
@@ -51,36 +55,38 @@ def _settings():
     return _SETTINGS
 
 
-def _real_rows(h):
-    """Rows giving ``Re(h^H z)`` and ``Im(h^H z)`` of a complex Q-vector z from ``[Re z; Im z]``."""
-    hr, hi = h.real, h.imag
-    return np.concatenate([hr, hi]), np.concatenate([-hi, hr])
+def _span_basis(hd, b):
+    """An orthonormal basis (Q, r) of span{hd_1..hd_K, b_1..b_J}, r <= min(K + J, Q).
+
+    Every term of the step sees a beam only through ``c^H z`` for c in that span (beta_k is a
+    multiple of hd_k, Phi a weighted sum of ``hd hd^H`` and ``b b^H``, the echo and sensing rows
+    use the b_j) and through ``||z||``; the part of z outside the span only spends power, so the
+    optimum lies in it and the step can be solved in r coordinates per beam (r = 9 against
+    Q = 12 under the paper's K = 6, J = 3).
+    """
+    u, sv, _ = np.linalg.svd(np.vstack([hd, b]).T, full_matrices=False)
+    return u[:, sv > sv[0] * 1e-12]
 
 
-def _rotated(y_rows, t_col, n):
-    """Rows of the cone ``||(2 y, t - 1)|| <= t + 1`` (i.e. ``t >= ||y||^2``) for y = y_rows @ x."""
-    m = y_rows.shape[0]
-    A = np.zeros((m + 2, n))
-    b = np.zeros(m + 2)
-    A[0, t_col], b[0] = -1.0, 1.0  # s0 = t + 1
-    A[1, t_col], b[1] = -1.0, -1.0  # s1 = t - 1
-    A[2:] = -2.0 * y_rows
-    return A, b
+def _rows_of(vectors, cols, d):
+    """Triplets of the rows ``Re(v^H z_c), Im(v^H z_c)`` for each vector v (one pair per (v, c) of ``cols``).
+
+    ``vectors`` (m, r) complex, ``cols`` (m,) the beam column each vector reads; row ``2 i`` is
+    the real part, ``2 i + 1`` the imaginary part; the columns of z_c are ``d c .. d c + d - 1``.
+    """
+    m = vectors.shape[0]
+    re = np.hstack([vectors.real, vectors.imag])  # (m, d)
+    im = np.hstack([-vectors.imag, vectors.real])
+    rows = np.repeat(np.arange(2 * m), d)
+    cols_ = (d * np.repeat(cols, 2)[:, None] + np.arange(d)[None, :]).ravel()
+    vals = np.stack([re, im], axis=1).reshape(2 * m, d).ravel()
+    return rows, cols_, vals
 
 
 def _stack_csc(blocks, n):
-    """The rows of ``blocks`` (dense arrays or triplets ``(rows, cols, values, number of rows)``) as one CSC matrix.
-
-    The same matrix as ``csc_matrix(vstack(dense blocks))`` (sorted indices, no stored zeros), built
-    from each block's nonzeros: the dense stack of every cone's rows was a third of a step's set-up.
-    """
+    """The rows of ``blocks`` (triplets ``(rows, cols, values, number of rows)``) as one CSC matrix (sorted indices, no stored zeros)."""
     rows, cols, vals, r0 = [], [], [], 0
-    for blk in blocks:
-        if isinstance(blk, tuple):
-            i, j, v, m = blk
-        else:
-            i, j = np.nonzero(blk)
-            v, m = blk[i, j], blk.shape[0]
+    for i, j, v, m in blocks:
         rows.append(i + r0), cols.append(j), vals.append(v)
         r0 += m
     A = sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(r0, n))
@@ -89,122 +95,124 @@ def _stack_csc(blocks, n):
     return A
 
 
+def _dense_rows(A):
+    """A dense block as triplets."""
+    i, j = np.nonzero(A)
+    return i, j, A[i, j], A.shape[0]
+
+
 def solve_surrogate_step(prob, beta, Phi, F_weights=None, sensing_data=None):
     """One surrogate W (and R) step; returns ``(w (K, Q), r (J, Q), status, value, solve_time_s)``.
 
     ``F_weights`` (K, J): ``m_kj / budget_k`` of the echo QoS (None: no echo constraint);
     ``sensing_data``: ``(C, Cr, N, const, N2)`` of the linearised (12a) (``steps._sensing_data``), ``N2[j]`` the
     weights ``n_ji`` (J,) (None: no sensing constraint).  ``w`` is None when the solver
-    found no solution (``status`` says why).
+    found no solution (``status`` says why).  Solved in the coordinates of :func:`_span_basis`.
     """
     import clarabel
 
-    K, Q, J, psi = prob.K, prob.Q, prob.J, prob.psi
+    K, J, psi = prob.K, prob.J, prob.psi
+    basis = _span_basis(prob.hd, prob.b)
+    Phi_s = basis.conj().T @ Phi @ basis
+    lam, U = np.linalg.eigh(0.5 * (Phi_s + Phi_s.conj().T))
+    basis = basis @ U  # Phi is diagonal in these coordinates: z^H Phi z = sum_i lam_i |a_i|^2
+    r_dim = basis.shape[1]
+    d = 2 * r_dim  # reals per beam
+    hd = prob.hd @ basis.conj()  # rows B^H hd_k, so hd_k^H z = hd[k]^H a
+    bj = prob.b @ basis.conj()
+    beta_a = beta @ basis.conj()
     ncol = K + (J if psi else 0)
-    nz = 2 * Q * ncol
+    nz = d * ncol
     echo, sensing = F_weights is not None, sensing_data is not None
     n_e = J if echo else 0
     n_t = J if sensing else 0
-    ny = nz  # y_c = L^H z_c with Phi = L L^H: the quadratic lives in equality rows, not in P
-    n = nz + ny + n_e + n_t
-    col = lambda c: slice(2 * Q * c, 2 * Q * (c + 1))  # noqa: E731
-    ycol = lambda c: slice(nz + 2 * Q * c, nz + 2 * Q * (c + 1))  # noqa: E731
-    e_col = lambda j: nz + ny + j  # noqa: E731
-    t_col = lambda j: nz + ny + n_e + j  # noqa: E731
+    n = nz + n_e + n_t
+    e0, t0_col = nz, nz + n_e  # the columns of the auxiliaries e_j and t_j
 
-    # objective: min ||y||^2 + q^T x = -(2 Re sum_k beta_k^H w_k - sum_c z_c^H Phi z_c); writing the
-    # quadratic through y (as cvxpy does) keeps the large echo-pricing eigenvalues of Phi (up to
-    # ~1e10 under the printed alpha) out of P, where they stall the interior-point method
-    P = sp.diags(np.concatenate([np.zeros(nz), 2.0 * np.ones(ny), np.zeros(n_e + n_t)]), format="csc")
+    # objective: min x^T P x / 2 + q^T x = -(2 Re sum_k beta_k^H w_k - sum_c z_c^H Phi z_c).  A
+    # dense Phi in P, with the echo-pricing eigenvalues of up to ~1e10 under the printed alpha,
+    # stalled the interior-point method; diagonal, as here, it does not (no unsolved step in
+    # benchmarks/results/socp_step_span.md), and it needs neither the auxiliaries y_c = L^H z_c
+    # nor their equality rows of the previous form
+    P = sp.diags(np.concatenate([np.tile(2.0 * np.concatenate([lam, lam]).clip(min=0.0), ncol), np.zeros(n_e + n_t)]),
+                 format="csc")
     q = np.zeros(n)
-    for k in range(K):
-        q[col(k)] = -2.0 * np.concatenate([beta[k].real, beta[k].imag])
-    ev, U = np.linalg.eigh(0.5 * (Phi + Phi.conj().T))
-    LH = (U * np.sqrt(ev.clip(min=0))[None, :]).conj().T
-    LHr = np.block([[LH.real, -LH.imag], [LH.imag, LH.real]])
-    # y_c - L^H z_c = 0 for every column: the same -LHr block on the diagonal blocks of z, I on y's
-    # (as triplets (rows, cols, values, number of rows): scipy's block constructors cost more than the rest)
-    i_blk, j_blk = (ix.ravel() for ix in np.indices((2 * Q, 2 * Q)))
-    offs = np.repeat(2 * Q * np.arange(ncol), i_blk.size)
-    Aeq = (np.concatenate([offs + np.tile(i_blk, ncol), np.arange(ny)]),
-           np.concatenate([offs + np.tile(j_blk, ncol), nz + np.arange(ny)]),
-           np.concatenate([np.tile(-LHr.ravel(), ncol), np.ones(ny)]), ny)
-
-    A_blocks, b_blocks, cones = [Aeq], [np.zeros(ny)], [clarabel.ZeroConeT(ny)]
+    q[:d * K] = -2.0 * np.hstack([beta_a.real, beta_a.imag]).ravel()
+    A_blocks, b_blocks, cones = [], [], []
     gam = np.sqrt(prob.gamma_dl)
     # (12b): ||sqrt(gamma) [hd_k^H w_i (i != k), hd_k^H r_j, 1]|| <= Re(hd_k^H w_k)
+    re_rows = np.hstack([hd.real, hd.imag])  # Re(hd_k^H a) = re_rows[k] . [Re a; Im a]
     for k in range(K):
-        re, im = _real_rows(prob.hd[k])
-        others = [c for c in range(ncol) if c != k]
-        A = np.zeros((2 + 2 * len(others), n))
-        b = np.zeros(A.shape[0])
-        A[0, col(k)] = -re
-        for i, c in enumerate(others):
-            A[1 + 2 * i, col(c)] = -gam * re
-            A[2 + 2 * i, col(c)] = -gam * im
+        others = np.array([c for c in range(ncol) if c != k])
+        m = 2 + 2 * others.size
+        ri, ci, vi = _rows_of(np.repeat(hd[k][None, :], others.size, axis=0), others, d)
+        rows = np.concatenate([np.zeros(d, int), 1 + ri])
+        cols = np.concatenate([d * k + np.arange(d), ci])
+        vals = np.concatenate([-re_rows[k], -gam * vi])
+        b = np.zeros(m)
         b[-1] = gam
-        A_blocks.append(A)
+        A_blocks.append((rows, cols, vals, m))
         b_blocks.append(b)
-        cones.append(clarabel.SecondOrderConeT(A.shape[0]))
-    # (12d): ||z|| <= 1
-    A = (1 + np.arange(nz), np.arange(nz), -np.ones(nz), 1 + nz)
+        cones.append(clarabel.SecondOrderConeT(m))
+    # (12d): ||z|| = ||a|| <= 1
+    A_blocks.append((1 + np.arange(nz), np.arange(nz), -np.ones(nz), 1 + nz))
     b = np.zeros(1 + nz)
     b[0] = 1.0
-    A_blocks.append(A)
     b_blocks.append(b)
     cones.append(clarabel.SecondOrderConeT(1 + nz))
+
+    def rotated(vectors, cols, scale, aux_col):
+        # ||(2 y, aux - 1)|| <= aux + 1, i.e. aux >= ||y||^2, for y the rows of (vectors, cols) times scale
+        ri, ci, vi = _rows_of(vectors, cols, d)
+        m = 2 + 2 * len(cols)
+        rows = np.concatenate([[0, 1], 2 + ri])
+        cc = np.concatenate([[aux_col, aux_col], ci])
+        vals = np.concatenate([[-1.0, -1.0], -2.0 * scale * vi])
+        b = np.zeros(m)
+        b[0], b[1] = 1.0, -1.0
+        return (rows, cc, vals, m), b
+
     lin_A, lin_b = [], []
-    if echo or sensing:
-        rows_b = [_real_rows(prob.b[j]) for j in range(J)]
     if echo:
         # e_j is stored scaled by the largest weight of its column, g_j = max_k m_kj / budget_k, so
         # the linear rows have coefficients <= 1 and the cones carry sqrt(g_j) (as cvxpy's form
         # does): under the printed alpha the weights reach 1e10, and unscaled rows stall Clarabel
         g = np.maximum(F_weights.max(axis=0), 1e-300)
         for j in range(J):
-            re, im = rows_b[j]
-            Y = np.zeros((2 * ncol, n))
-            for c in range(ncol):
-                Y[2 * c, col(c)], Y[2 * c + 1, col(c)] = re, im
-            A, b = _rotated(np.sqrt(g[j]) * Y, e_col(j), n)
-            A_blocks.append(A)
+            blk, b = rotated(np.repeat(bj[j][None, :], ncol, axis=0), np.arange(ncol), np.sqrt(g[j]), e0 + j)
+            A_blocks.append(blk)
             b_blocks.append(b)
-            cones.append(clarabel.SecondOrderConeT(A.shape[0]))
-        for k in range(K):  # sum_j m_kj / budget_k e_j <= 1
-            row = np.zeros(n)
-            row[nz + ny:nz + ny + J] = F_weights[k] / g
-            lin_A.append(row)
-            lin_b.append(1.0)
+            cones.append(clarabel.SecondOrderConeT(blk[3]))
+        rows = np.zeros((K, n))  # sum_j m_kj / budget_k e_j <= 1
+        rows[:, e0:e0 + J] = F_weights / g[None, :]
+        lin_A.append(rows)
+        lin_b.append(np.ones(K))
     if sensing:
         C, Cr, _, const, N2 = sensing_data
         N2 = np.asarray(N2)
         gt = np.maximum(N2.max(axis=0), 1e-300)  # the same scaling for t_j
         for j in range(J):
-            re, im = rows_b[j]
-            cols = list(range(K)) + ([K + j] if psi else [])
-            Y = np.zeros((2 * len(cols), n))
-            for i, c in enumerate(cols):
-                Y[2 * i, col(c)], Y[2 * i + 1, col(c)] = re, im
-            A, b = _rotated(np.sqrt(gt[j]) * Y, t_col(j), n)
-            A_blocks.append(A)
+            cols = np.arange(K) if not psi else np.append(np.arange(K), K + j)
+            blk, b = rotated(np.repeat(bj[j][None, :], cols.size, axis=0), cols, np.sqrt(gt[j]), t0_col + j)
+            A_blocks.append(blk)
             b_blocks.append(b)
-            cones.append(clarabel.SecondOrderConeT(A.shape[0]))
-        for j in range(J):  # sum_i n_ji t_i - 2 Re(sum_k C_j[k] w_k + Cr_j r_j) <= const_j
-            row = np.zeros(n)
-            row[nz + ny + n_e:nz + ny + n_e + J] = N2[j] / gt
-            for k in range(K):
-                # 2 Re(c^T z) with c = C_j[k] (no conjugate, as in socp.WStepSOCP): rows of Re(conj(c)^H z)
-                re, _ = _real_rows(np.conj(C[j][k]))
-                row[col(k)] -= 2.0 * re
+            cones.append(clarabel.SecondOrderConeT(blk[3]))
+        # sum_i n_ji t_i - 2 Re(sum_k C_j[k] w_k + Cr_j r_j) <= const_j, with c^T z = (basis^T c)^T a
+        rows = np.zeros((J, n))
+        rows[:, t0_col:t0_col + J] = N2 / gt[None, :]
+        for j in range(J):
+            cz = np.asarray(C[j]) @ basis  # (K, r): c^T z = (c @ basis) a
+            # 2 Re(c^T a) = 2 (Re c . Re a - Im c . Im a)
+            rows[j, :d * K] -= 2.0 * np.hstack([cz.real, -cz.imag]).ravel()
             if psi:
-                re, _ = _real_rows(np.conj(Cr[j]))
-                row[col(K + j)] -= 2.0 * re
-            lin_A.append(row)
-            lin_b.append(const[j])
+                cr = np.asarray(Cr[j]) @ basis
+                rows[j, d * (K + j):d * (K + j + 1)] -= 2.0 * np.concatenate([cr.real, -cr.imag])
+        lin_A.append(rows)
+        lin_b.append(np.asarray(const, dtype=float))
     if lin_A:
-        A_blocks.insert(1, np.array(lin_A))
-        b_blocks.insert(1, np.array(lin_b))
-        cones.insert(1, clarabel.NonnegativeConeT(len(lin_A)))
+        A_blocks.insert(0, _dense_rows(np.vstack(lin_A)))
+        b_blocks.insert(0, np.concatenate(lin_b))
+        cones.insert(0, clarabel.NonnegativeConeT(sum(a.shape[0] for a in lin_A)))
     A = _stack_csc(A_blocks, n)
     b = np.concatenate(b_blocks)
     t0 = time.perf_counter()
@@ -216,9 +224,9 @@ def solve_surrogate_step(prob, beta, Phi, F_weights=None, sensing_data=None):
     status = str(sol.status)
     if status not in ("Solved", "AlmostSolved"):
         return None, None, status, None, t
-    x = np.asarray(sol.x)
-    Z = np.array([x[col(c)][:Q] + 1j * x[col(c)][Q:] for c in range(ncol)])
+    x = np.asarray(sol.x)[:nz].reshape(ncol, d)
+    Z = (x[:, :r_dim] + 1j * x[:, r_dim:]) @ basis.T
     w = Z[:K].copy()
-    r = Z[K:].copy() if psi else np.zeros((J, Q), complex)
+    r = Z[K:].copy() if psi else np.zeros((J, prob.Q), complex)
     value = -float(sol.obj_val)
     return w, r, "optimal" if status == "Solved" else "optimal_inaccurate", value, t

@@ -23,8 +23,12 @@ variables, 1679 rows and 270 cones for K = 6, Q = 12, J = 3); here
 * (12b) is one cone per UE, ``||sqrt(gamma) [hd_k^H w_i (i != k), hd_k^H r_j, 1]|| <=
   Re(hd_k^H w_k)`` (a common phase per beam is free), and (12d) one cone ``||x|| <= 1``.
 
-That is about a fifth of the nonzeros, a tenth of the cones, and 6-10x less time per step than
-through cvxpy (``benchmarks/results/socp_step.md`` and ``socp_step_span.md``).
+For a printed-model echo step with the sensing rows (K = 6, Q = 12, J = 3, so r = 9) that is
+168 variables, 388 rows, 14 cones and 4122 nonzeros, where the previous compact form (beams in
+all Q coordinates, the quadratic through auxiliaries ``y_c = L^H z_c`` and their equality rows)
+had 438, 658, 15 and 10056, and cvxpy's form 775 variables, 1679 rows and 270 cones; a step
+takes 1.5-2.5x less time than in the previous form, which took 3-5x less than through cvxpy
+(``benchmarks/results/socp_step_span.md``, ``socp_step.md``).
 The phase-1 modes (rare: once per slot at most) stay in :mod:`aisac_teach.beamforming.socp`.
 """
 

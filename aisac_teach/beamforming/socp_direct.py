@@ -27,7 +27,7 @@ For a printed-model echo step with the sensing rows (K = 6, Q = 12, J = 3, so r 
 168 variables, 388 rows, 14 cones and 4122 nonzeros, where the previous compact form (beams in
 all Q coordinates, the quadratic through auxiliaries ``y_c = L^H z_c`` and their equality rows)
 had 438, 658, 15 and 10056, and cvxpy's form 775 variables, 1679 rows and 270 cones; a step
-takes 1.5-2.5x less time than in the previous form, which took 3-5x less than through cvxpy
+takes 1.7-2.5x less time than in the previous form, which took 3-5x less than through cvxpy
 (``benchmarks/results/socp_step_span.md``, ``socp_step.md``).
 The phase-1 modes (rare: once per slot at most) stay in :mod:`aisac_teach.beamforming.socp`.
 """

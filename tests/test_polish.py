@@ -135,6 +135,32 @@ def test_patience_ends_a_fruitless_polish_early(beam_model, monkeypatch):
         assert res is None or (prob.state(res[0]).feasible and res[1] > start)
 
 
+def test_skipping_state_at_lower_iterates_changes_nothing(beam_model, monkeypatch):
+    """The iterates the model puts below the best are not checked by state, and the polish returns the same point."""
+    import aisac_teach.beamforming.polish as polish
+
+    prob, _, _ = beam_model
+    x = solve_fast(prob, beam_rounds=0, constrained="socp").x
+    checks = [0]
+    real = SlotProblem.state
+
+    def counting(self, y):
+        checks[0] += 1
+        return real(self, y)
+
+    monkeypatch.setattr(SlotProblem, "state", counting)
+    out, used = {}, {}
+    for skip in (np.inf, polish._SKIP):  # inf: every iterate checked
+        monkeypatch.setattr(polish, "_SKIP", skip)
+        checks[0] = 0
+        out[skip], used[skip] = beam_polish(prob, x), checks[0]
+    assert (out[np.inf] is None) == (out[polish._SKIP] is None)
+    if out[np.inf] is not None:
+        np.testing.assert_array_equal(out[np.inf][0].w, out[polish._SKIP][0].w)
+        assert out[np.inf][1] == out[polish._SKIP][1]
+    assert used[polish._SKIP] <= used[np.inf]
+
+
 def test_psi_zero_is_refused():
     _, _, prob = slot(psi=0)
     with pytest.raises(ValueError, match="psi"):

@@ -36,6 +36,11 @@ __all__ = ["beam_polish"]
 #: tolerance only) passes ``SlotState.feasible`` (slack >= -1e-7).
 _MARGIN = 1e-8
 
+#: An iterate whose model objective is below the best kept by more than this (relative) is not
+#: checked by :meth:`SlotProblem.state`: the two objectives agree to 1e-12 at random points
+#: (``tests/test_polish.py``) and to 3e-12 over the iterates of six printed-echo and radar slots.
+_SKIP = 1e-9
+
 
 class _BeamModel:
     """Objective and constraints of P1 in the beams ``[w; r]`` (receivers fixed), with exact gradients."""
@@ -187,6 +192,11 @@ def beam_polish(prob: SlotProblem, x: VectorBeams, max_iter: int = 400, tol: flo
         return memo[key]
 
     def keep(z) -> bool:  # SLSQP's iterates may leave the feasible set: keep the best one inside it
+        # the model's objective is state's (the receivers are the same), so an iterate it puts
+        # below the best by more than _SKIP cannot be kept: state (0.3 ms with the unpacking) is
+        # skipped at 57-70 % of the iterates (two printed-echo and four radar-model clean slots)
+        if ev(z)[0] < best[0] - _SKIP * scale:
+            return False
         y = model.unpack(z)
         st = prob.state(y)
         if st.feasible and st.objective_nats > best[0]:

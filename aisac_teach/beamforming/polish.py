@@ -29,6 +29,7 @@ import numpy as np
 from . import closed_forms_jit
 from .blas import single_blas_thread
 from .problem import SlotProblem, VectorBeams
+from .socp_direct import _span_basis
 
 __all__ = ["beam_polish"]
 
@@ -53,9 +54,9 @@ class _BeamModel:
         self.K, self.J, self.N = K, J, K + J
         C = np.vstack([prob.hd, prob.b])  # (K + J, Q): the projections of P
         # every quantity depends on a beam through c^H x_n and ||x_n||, so the optimal beams lie in
-        # span{c}: x_n = basis @ a_n with an orthonormal basis (Q, r) and r <= min(K + J, Q) unknowns
-        u, sv, _ = np.linalg.svd(C.T, full_matrices=False)
-        self.basis = u[:, sv > sv[0] * 1e-12]
+        # span{c}: x_n = basis @ a_n with an orthonormal basis (Q, r) and r <= min(K + J, Q) unknowns,
+        # the basis of the constrained QT step
+        self.basis = _span_basis(prob.hd, prob.b)
         self.C = C @ self.basis.conj()  # c^H x = (basis^H c)^H a
         # the metric of the norms, ||x_n||^2 = a_n^H G a_n; complex, as the echo-scaled model's (one compiled evaluate)
         self.G = np.eye(self.basis.shape[1], dtype=complex)

@@ -29,6 +29,7 @@ import numpy as np
 from . import closed_forms_jit
 from .blas import single_blas_thread
 from .problem import SlotProblem, VectorBeams
+from .slsqp_loop import minimize_slsqp
 from .socp_direct import _span_basis
 
 __all__ = ["beam_polish"]
@@ -176,8 +177,6 @@ def beam_polish(prob: SlotProblem, x: VectorBeams, max_iter: int = 400, tol: flo
     ``bench_beamforming.py --seed 0``; where they never come back (printed sensing channel,
     ``ul_qos="echo"``) the other 250 iterations of the limit gained nothing and cost 1-3 s.
     """
-    from scipy.optimize import minimize
-
     model = _BeamModel(prob, x) if model is None else model
     st_x = prob.state(x) if state is None else state
     scale = max(abs(st_x.objective_nats), 1.0)
@@ -208,14 +207,12 @@ def beam_polish(prob: SlotProblem, x: VectorBeams, max_iter: int = 400, tol: flo
     def each_iterate(z):
         since[0] = 0 if keep(z) else since[0] + 1
         if since[0] >= patience:
-            raise StopIteration  # SLSQP ends (scipy >= 1.11) with its current iterate
+            raise StopIteration  # SLSQP ends with its current iterate
 
-    z0 = model.pack(x)
-    res = minimize(lambda z: (-ev(z)[0] / scale, -ev(z)[1] / scale), z0, jac=True, method="SLSQP",
-                   callback=each_iterate,
-                   constraints=[{"type": "ineq", "fun": lambda z: ev(z)[2] - _MARGIN, "jac": lambda z: ev(z)[3]}],
-                   options={"maxiter": max_iter, "ftol": ftol})
-    keep(res.x)
+    z = minimize_slsqp(lambda z: (-ev(z)[0] / scale, -ev(z)[1] / scale), model.pack(x),
+                       lambda z: ev(z)[2] - _MARGIN, lambda z: ev(z)[3], max_iter=max_iter, ftol=ftol,
+                       callback=each_iterate)
+    keep(z)
     if best[1] is not None and best[0] > st_x.objective_nats + tol * scale:
         return best[1], best[0]
     return None

@@ -1,13 +1,15 @@
 """SLSQP's reverse-communication loop without ``scipy.optimize.minimize``'s wrappers.
 
-The beam polish (:mod:`aisac_teach.beamforming.polish`) runs SLSQP for 150-400 iterations on a few
-hundred numbers, thousands of times a slot.  Since scipy 1.16 its SLSQP is a C routine that asks
+The beam polish (:mod:`aisac_teach.beamforming.polish`) runs SLSQP several times a slot, each run
+150-400 iterations on a few hundred numbers.  Since scipy 1.16 its SLSQP is a C routine that asks
 for the objective, the constraints or their gradients through a mode flag and returns; ``minimize``
 wraps every request in ``ScalarFunction`` (a copy and an array comparison of x, a conversion of
-the results) and every constraint in a dictionary loop, which cost a third of the polish at the
-radar-model slots of ``benchmarks/profile_fast.py``.  :func:`minimize_slsqp` answers the same
+the results) and every constraint in a dictionary loop.  :func:`minimize_slsqp` answers the same
 requests with the same numbers, in the same order, so its iterates are ``minimize``'s bit for bit
-(``tests/test_slsqp_loop.py``), 1.5x faster over the beam polishes of six radar-model slots.
+(``tests/test_slsqp_loop.py``), and a beam polish takes 1.4-1.5x less CPU time: on the 61 beam
+polishes of fast on four slots of each kind (printed-model echo, radar-model clean and echo QoS),
+the ratio of totals was 1.48x, 1.44x and 1.41x, every polish ending at the same point
+(``benchmarks/bench_slsqp_loop.py``, ``benchmarks/results/slsqp_loop.md``).
 
 Where scipy's routine is not there (scipy < 1.16), ``minimize`` itself runs.
 """

@@ -29,12 +29,19 @@ import numpy as np
 from . import closed_forms_jit
 from .blas import single_blas_thread
 from .problem import SlotProblem, VectorBeams
+from .slsqp_loop import minimize_slsqp
+from .socp_direct import _span_basis
 
 __all__ = ["beam_polish"]
 
 #: Constraints are tightened by this margin inside SLSQP, so its answer (feasible to its own
 #: tolerance only) passes ``SlotState.feasible`` (slack >= -1e-7).
 _MARGIN = 1e-8
+
+#: An iterate whose model objective is below the best kept by more than this (relative) is not
+#: checked by :meth:`SlotProblem.state`: the two objectives agree to 1e-12 at random points
+#: (``tests/test_polish.py``) and to 3e-12 over the iterates of six printed-echo and radar slots.
+_SKIP = 1e-9
 
 
 class _BeamModel:
@@ -48,9 +55,9 @@ class _BeamModel:
         self.K, self.J, self.N = K, J, K + J
         C = np.vstack([prob.hd, prob.b])  # (K + J, Q): the projections of P
         # every quantity depends on a beam through c^H x_n and ||x_n||, so the optimal beams lie in
-        # span{c}: x_n = basis @ a_n with an orthonormal basis (Q, r) and r <= min(K + J, Q) unknowns
-        u, sv, _ = np.linalg.svd(C.T, full_matrices=False)
-        self.basis = u[:, sv > sv[0] * 1e-12]
+        # span{c}: x_n = basis @ a_n with an orthonormal basis (Q, r) and r <= min(K + J, Q) unknowns,
+        # the basis of the constrained QT step
+        self.basis = _span_basis(prob.hd, prob.b)
         self.C = C @ self.basis.conj()  # c^H x = (basis^H c)^H a
         # the metric of the norms, ||x_n||^2 = a_n^H G a_n; complex, as the echo-scaled model's (one compiled evaluate)
         self.G = np.eye(self.basis.shape[1], dtype=complex)
@@ -170,8 +177,6 @@ def beam_polish(prob: SlotProblem, x: VectorBeams, max_iter: int = 400, tol: flo
     ``bench_beamforming.py --seed 0``; where they never come back (printed sensing channel,
     ``ul_qos="echo"``) the other 250 iterations of the limit gained nothing and cost 1-3 s.
     """
-    from scipy.optimize import minimize
-
     model = _BeamModel(prob, x) if model is None else model
     st_x = prob.state(x) if state is None else state
     scale = max(abs(st_x.objective_nats), 1.0)
@@ -187,6 +192,11 @@ def beam_polish(prob: SlotProblem, x: VectorBeams, max_iter: int = 400, tol: flo
         return memo[key]
 
     def keep(z) -> bool:  # SLSQP's iterates may leave the feasible set: keep the best one inside it
+        # the model's objective is state's (the receivers are the same), so an iterate it puts
+        # below the best by more than _SKIP cannot be kept: state (0.3 ms with the unpacking) is
+        # skipped at 57-70 % of the iterates (two printed-echo and four radar-model clean slots)
+        if ev(z)[0] < best[0] - _SKIP * scale:
+            return False
         y = model.unpack(z)
         st = prob.state(y)
         if st.feasible and st.objective_nats > best[0]:
@@ -197,14 +207,12 @@ def beam_polish(prob: SlotProblem, x: VectorBeams, max_iter: int = 400, tol: flo
     def each_iterate(z):
         since[0] = 0 if keep(z) else since[0] + 1
         if since[0] >= patience:
-            raise StopIteration  # SLSQP ends (scipy >= 1.11) with its current iterate
+            raise StopIteration  # SLSQP ends with its current iterate
 
-    z0 = model.pack(x)
-    res = minimize(lambda z: (-ev(z)[0] / scale, -ev(z)[1] / scale), z0, jac=True, method="SLSQP",
-                   callback=each_iterate,
-                   constraints=[{"type": "ineq", "fun": lambda z: ev(z)[2] - _MARGIN, "jac": lambda z: ev(z)[3]}],
-                   options={"maxiter": max_iter, "ftol": ftol})
-    keep(res.x)
+    z = minimize_slsqp(lambda z: (-ev(z)[0] / scale, -ev(z)[1] / scale), model.pack(x),
+                       lambda z: ev(z)[2] - _MARGIN, lambda z: ev(z)[3], max_iter=max_iter, ftol=ftol,
+                       callback=each_iterate)
+    keep(z)
     if best[1] is not None and best[0] > st_x.objective_nats + tol * scale:
         return best[1], best[0]
     return None

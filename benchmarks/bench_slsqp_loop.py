@@ -17,7 +17,6 @@ threshold.
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
 import sys
 import time
@@ -29,10 +28,9 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import numpy as np  # noqa: E402
 
-import aisac_teach as at  # noqa: E402
 from aisac_teach.beamforming import polish, slsqp_loop  # noqa: E402
 from bench_beamforming import make_slots  # noqa: E402
-from bench_socp_step import KINDS  # noqa: E402  (the same three kinds of slot)
+from bench_socp_step import by_kind, run_fast, write_report  # noqa: E402  (the same three kinds of slot)
 
 
 def record_polishes(slots, ul_qos, model):
@@ -49,12 +47,7 @@ def record_polishes(slots, ul_qos, model):
     orig_echo = echo_polish.beam_polish
     echo_polish.beam_polish = rec
     try:
-        for s in slots:
-            kw = dict(altitude_m=s["altitude_m"], ul_qos=ul_qos, sensing_model=model)
-            if s["literal_thresholds"]:
-                kw.update(sinr_dl_min_db=0.3, sinr_ul_min_db=0.3)
-            sc = at.Scenario.paper(seed=s["ue_seed"], params=at.SystemParams.paper(**kw))
-            at.optimize_beamforming(sc, sc.position_of(*s["cell"]), 1, "fast", allow_infeasible=True)
+        run_fast(slots, ul_qos, model)
     finally:
         polish.beam_polish = orig
         echo_polish.beam_polish = orig_echo
@@ -119,12 +112,7 @@ def main(argv=None) -> int:
         print("this scipy has no C SLSQP routine (scipy < 1.16): both loops are minimize's")
         return 1
     slots = make_slots(args.slots, args.seed)
-    results = {}
-    for kind, (ul_qos, model) in KINDS.items():
-        calls = record_polishes(slots, ul_qos, model)
-        if calls:
-            results[kind] = summary(compare(calls, args.repeats))
-        print(kind, results.get(kind, "no beam polish"), flush=True)
+    results = by_kind(slots, record_polishes, lambda calls: summary(compare(calls, args.repeats)), "no beam polish")
     lines = [
         "# The beam polish's SLSQP: the direct loop against minimize, one run",
         "",
@@ -138,11 +126,7 @@ def main(argv=None) -> int:
     for kind, s in results.items():
         lines.append(f"| {kind} | {s['calls']} ({s['gained']}) | {s['total_minimize_s']:.2f} -> {s['total_direct_s']:.2f} s | "
                      f"{s['ratio_of_totals']:.2f}x | {s['median_call_ratio']:.2f}x | {'yes' if s['all_same'] else 'NO'} |")
-    report = "\n".join(lines) + "\n"
-    print(report)
-    if args.out:
-        Path(args.out).write_text(report)
-        Path(args.out).with_suffix(".json").write_text(json.dumps({"args": vars(args), "results": results}, indent=1))
+    write_report(lines, args, results)
     return 0 if all(s["all_same"] for s in results.values()) else 1
 
 

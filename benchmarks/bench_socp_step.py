@@ -47,15 +47,20 @@ def record_steps(slots, ul_qos, model):
 
     socp_direct.solve_surrogate_step = rec
     try:
-        for s in slots:
-            kw = dict(altitude_m=s["altitude_m"], ul_qos=ul_qos, sensing_model=model)
-            if s["literal_thresholds"]:
-                kw.update(sinr_dl_min_db=0.3, sinr_ul_min_db=0.3)
-            sc = at.Scenario.paper(seed=s["ue_seed"], params=at.SystemParams.paper(**kw))
-            at.optimize_beamforming(sc, sc.position_of(*s["cell"]), 1, "fast", allow_infeasible=True)
+        run_fast(slots, ul_qos, model)
     finally:
         socp_direct.solve_surrogate_step = orig
     return steps
+
+
+def run_fast(slots, ul_qos, model):
+    """``method="fast"`` with psi = 1 on each slot of ``make_slots``, with this ``ul_qos`` and sensing model."""
+    for s in slots:
+        kw = dict(altitude_m=s["altitude_m"], ul_qos=ul_qos, sensing_model=model)
+        if s["literal_thresholds"]:
+            kw.update(sinr_dl_min_db=0.3, sinr_ul_min_db=0.3)
+        sc = at.Scenario.paper(seed=s["ue_seed"], params=at.SystemParams.paper(**kw))
+        at.optimize_beamforming(sc, sc.position_of(*s["cell"]), 1, "fast", allow_infeasible=True)
 
 
 def load_module(path: Path, name: str):
@@ -107,6 +112,26 @@ def summary(rows):
     }
 
 
+def by_kind(slots, record, summarise, none_text):
+    """``{kind: summarise(record(slots, ul_qos, model))}`` over :data:`KINDS`, printing each (kinds with nothing recorded left out)."""
+    results = {}
+    for kind, (ul_qos, model) in KINDS.items():
+        recorded = record(slots, ul_qos, model)
+        if recorded:
+            results[kind] = summarise(recorded)
+        print(kind, results.get(kind, none_text), flush=True)
+    return results
+
+
+def write_report(lines, args, results):
+    """Print the markdown report; with ``--out``, write it and the json of the arguments and results beside it."""
+    report = "\n".join(lines) + "\n"
+    print(report)
+    if args.out:
+        Path(args.out).write_text(report)
+        Path(args.out).with_suffix(".json").write_text(json.dumps({"args": vars(args), "results": results}, indent=1))
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--main", required=True, help="a checkout whose aisac_teach/beamforming/socp_direct.py is the baseline")
@@ -116,12 +141,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     old = load_module(Path(args.main) / "aisac_teach" / "beamforming" / "socp_direct.py", "socp_direct_main")
     slots = make_slots(args.slots, args.seed)
-    results = {}
-    for kind, (ul_qos, model) in KINDS.items():
-        steps = record_steps(slots, ul_qos, model)
-        if steps:
-            results[kind] = summary(compare(steps, socp_direct, old))
-        print(kind, results.get(kind, "no constrained steps"), flush=True)
+    results = by_kind(slots, record_steps, lambda steps: summary(compare(steps, socp_direct, old)), "no constrained steps")
     lines = [
         "# The constrained surrogate step: this tree against a baseline, one run",
         "",
@@ -136,11 +156,7 @@ def main(argv=None) -> int:
         lines.append(f"| {kind} | {s['steps']} | {s['median_main_ms']:.1f} -> {s['median_new_ms']:.1f} ms | {s['ratio']:.2f}x | "
                      f"{s['unsolved_main']} / {s['unsolved_new']} | {s['max_rel_diff']:.1e} | "
                      f"{s['min_dl_slack_main']:.1e} / {s['min_dl_slack_new']:.1e} |")
-    report = "\n".join(lines) + "\n"
-    print(report)
-    if args.out:
-        Path(args.out).write_text(report)
-        Path(args.out).with_suffix(".json").write_text(json.dumps({"args": vars(args), "results": results}, indent=1))
+    write_report(lines, args, results)
     return 0
 
 

@@ -106,6 +106,19 @@ def test_polish_is_feasible_and_higher_or_declines(beam_model):
         assert again is None or prob.state(again[0]).objective_nats > sy.objective_nats
 
 
+def _count_calls(monkeypatch, cls, name):
+    """A one-element list counting the calls of method ``cls.name`` from now on (reset it by hand)."""
+    count = [0]
+    real = getattr(cls, name)
+
+    def counting(self, *args):
+        count[0] += 1
+        return real(self, *args)
+
+    monkeypatch.setattr(cls, name, counting)
+    return count
+
+
 def test_patience_ends_a_fruitless_polish_early(beam_model, monkeypatch):
     """Patience stops SLSQP after that many iterations without a new best feasible point.
 
@@ -117,14 +130,7 @@ def test_patience_ends_a_fruitless_polish_early(beam_model, monkeypatch):
     prob, _, _ = beam_model
     x = solve_fast(prob, beam_rounds=0, constrained="socp").x  # the point step 6 polishes
     start = prob.state(x).objective_nats
-    calls = [0]
-    real = _BeamModel.evaluate
-
-    def counting(self, z):
-        calls[0] += 1
-        return real(self, z)
-
-    monkeypatch.setattr(_BeamModel, "evaluate", counting)
+    calls = _count_calls(monkeypatch, _BeamModel, "evaluate")
     out, used = {}, {}
     for patience in (5, 150, 10**9):
         calls[0] = 0
@@ -141,14 +147,7 @@ def test_skipping_state_at_lower_iterates_changes_nothing(beam_model, monkeypatc
 
     prob, _, _ = beam_model
     x = solve_fast(prob, beam_rounds=0, constrained="socp").x
-    checks = [0]
-    real = SlotProblem.state
-
-    def counting(self, y):
-        checks[0] += 1
-        return real(self, y)
-
-    monkeypatch.setattr(SlotProblem, "state", counting)
+    checks = _count_calls(monkeypatch, SlotProblem, "state")
     out, used = {}, {}
     for skip in (np.inf, polish._SKIP):  # inf: every iterate checked
         monkeypatch.setattr(polish, "_SKIP", skip)

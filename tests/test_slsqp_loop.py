@@ -67,6 +67,14 @@ def test_direct_loop_gives_minimizes_iterates_and_the_optimum():
             assert fg(z)[0] >= fg(x)[0] - 1e-9
 
 
+def test_direct_loop_asked_for_without_the_routine_says_what_is_missing(monkeypatch):
+    monkeypatch.setattr(slsqp_loop, "_slsqp", None)  # as on a scipy < 1.16
+    with pytest.raises(ValueError, match=r"direct=True needs SLSQP's C routine \(scipy >= 1.16"):
+        _run(direct=True)
+    x, _ = _run(direct=None)  # the default falls back to minimize's loop
+    np.testing.assert_array_equal(x, _run(direct=False)[0])
+
+
 def test_stop_iteration_ends_both_loops_at_the_same_iterate():
     x_ref, seen_ref = _run(direct=False, stop_after=2)
     x, seen = _run(direct=True, stop_after=2)

@@ -37,6 +37,9 @@ def minimize_slsqp(fun_and_grad, x0, cons, cons_jac, *, max_iter: int, ftol: flo
     """
     if direct is None:
         direct = _slsqp is not None
+    elif direct and _slsqp is None:
+        raise ValueError("minimize_slsqp: direct=True needs SLSQP's C routine (scipy >= 1.16, "
+                         "scipy.optimize._slsqplib), which this scipy lacks; pass direct=None or False")
     if not direct:
         return _through_minimize(fun_and_grad, x0, cons, cons_jac, max_iter, ftol, callback)
     x = np.array(x0, dtype=np.float64).reshape(-1)
@@ -56,7 +59,6 @@ def minimize_slsqp(fun_and_grad, x0, cons, cons_jac, *, max_iter: int, ftol: flo
     f, g = _value(fun_and_grad, x)
     C = np.zeros((max(1, m), n), dtype=np.float64, order="F")
     C[:m] = cons_jac(x)
-    d[:] = cons(x)
     it_done = 0
     while True:
         _slsqp(state, f, g, C, d, x, mult, xl, xu, buffer, indices)

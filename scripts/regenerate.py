@@ -16,7 +16,7 @@ chapters' own test: :func:`aisac_teach.rate_map_key` of the default maps, and
 ``make_claims_data.stale_keys`` of each claims file's settings.  Any change to the model,
 ``beamforming/``, ``trajectory/`` or the figure code of ``reproduce/`` makes them all stale
 (docstrings and comments do not: the keys hash the syntax tree), except that a module only one
-beamforming method runs (``fast.py``, ``dark.py``, ``polish.py``, ``powers.py`` for ``"fast"``;
+beamforming method runs (``fast.py``, ``dark.py``, ``polish.py``, ``powers.py``, ``rounds.py`` for ``"fast"``;
 ``paper.py`` for Alg. 4) keys only the files computed with that method
 (:mod:`aisac_teach.reproduce.cachekey`), and ``--estimate`` prints that case too.  After a recomputation every
 chapter is re-executed (``scripts/run_notebooks.py --jobs N``), since its printed outputs may

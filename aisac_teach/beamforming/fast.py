@@ -63,7 +63,7 @@ from .blas import single_blas_thread
 from .problem import SlotProblem
 from .result import MethodOutput, certification
 from .feasibility import phase_one
-from .powers import power_step
+from .rounds import beam_polish_rounds, finish_point
 from .steps import Log, ascend, initial_beams, update_receivers
 
 __all__ = ["solve_fast", "polish_start", "finish_point"]
@@ -114,10 +114,12 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
        returned if it ends higher, so ``dark=True`` never ends below ``dark=False``.
 
     5. With psi = 1, up to ``power_rounds`` (3) rounds of the power step and the constrained
-       ascent from the best point (:func:`_power_rounds`), each kept only if it gains.
+       ascent from the best point (:func:`aisac_teach.beamforming.rounds.finish_point`), each kept
+       only if it gains.
     6. With psi = 1, where (P1a) or the echo QoS is near binding (and, where step 3 ran, a DL
-       floor), up to ``beam_rounds`` (2) beam polishes (:func:`_beam_rounds`), the receivers
-       reset between them, each kept only if it gains.  The DL floors count only after step 3:
+       floor), up to ``beam_rounds`` (2) beam polishes
+       (:func:`~aisac_teach.beamforming.rounds.beam_polish_rounds`), the receivers reset between
+       them, each kept only if it gains.  The DL floors count only after step 3:
        there, at a radar-model echo slot of ``benchmarks/audit_fast.py --seed 31`` (h = 100 m, UE
        seed 4243, cell (13, 2)) the ascent stopped 1.04 % below SLSQP's point with only DL floors
        binding, and the rounds close that gap (4.86 s against 4.62 s there; on the 30 echo slots
@@ -290,29 +292,11 @@ def polish_start(prob: SlotProblem, x, log, *, constrained: str = "both", polish
         blocked = log.blocked
         if blocked:
             if constrained == "polish":
-                x, hist = _beam_rounds(prob, x, prob.state(x), hist, log, beam_rounds, tol)
+                x, hist = beam_polish_rounds(prob, x, prob.state(x), hist, log, beam_rounds, tol)
             else:
                 x, more = ascend(prob, x, log, constrained_iter, tol, allow_socp=True, socp_tol=socp_tol)
                 hist = hist + more
     return x, hist, blocked
-
-
-def finish_point(prob: SlotProblem, x, hist, log, *, constrained: str = "both", power_rounds: int = 3,
-                 constrained_iter: int = 20, beam_rounds: int = 2, tol: float = 1e-7, socp_tol: float = 1e-5,
-                 dl_floors: bool = False):
-    """Steps 5 and 6 from a feasible x (psi = 1): the power rounds, then the beam rounds where (P1a) or the echo QoS is near binding.
-
-    ``dl_floors``: the beam rounds also where a DL floor is near binding (fast: where its step 3
-    ran).  Returns ``(x, history)``; each round is kept only if it gains, so x ends feasible and
-    not lower.  Defaults: :func:`solve_fast`'s.
-    """
-    if prob.psi and power_rounds and constrained != "polish":
-        x, hist = _power_rounds(prob, x, hist, log, power_rounds, constrained_iter, tol, socp_tol)
-    if prob.psi and beam_rounds:
-        st = prob.state(x)
-        if _sensing_side_tight(prob, st) or (dl_floors and st.slack_dl.min() < _TIGHT_SLACK):
-            x, hist = _beam_rounds(prob, x, st, hist, log, beam_rounds, tol)
-    return x, hist
 
 
 #: The smallest value of each whole-number option of :func:`solve_fast`.
@@ -354,7 +338,7 @@ def _climb(prob: SlotProblem, x, log, constrained, fallback_iter, polish_iter, b
 def _polish_climb(prob: SlotProblem, x, log, polish_iter, beam_rounds, tol):
     """Closed-form QT steps from x (they stop where one would break a constraint), then beam polishes."""
     z, hist = ascend(prob, x, log, polish_iter, tol, allow_socp=False)
-    return _beam_rounds(prob, z, prob.state(z), hist, log, max(beam_rounds, 1), tol)
+    return beam_polish_rounds(prob, z, prob.state(z), hist, log, max(beam_rounds, 1), tol)
 
 
 def _equal_power_start(prob: SlotProblem):
@@ -370,65 +354,6 @@ def _equal_power_start(prob: SlotProblem):
         if prob.state(x).feasible:
             return x
     return None
-
-
-def _power_rounds(prob: SlotProblem, x, hist, log, rounds, max_iter, tol, socp_tol):
-    """Alternate the power step (:mod:`aisac_teach.beamforming.powers`) and the constrained QT ascent from x.
-
-    The QT ascent creeps along the beams' amplitudes where the SINRs are high (its surrogate is
-    SINR times more curved there than the rate): with the directions fixed, the best powers are a
-    (K + J)-dimensional problem under linear constraints, solved in milliseconds, after which the
-    ascent goes on with the new amplitudes.  A round happens only if the power step gains (the
-    ascent after it is monotone).
-    """
-    for _ in range(rounds):
-        y = power_step(prob, x)
-        if y is None:
-            break
-        log.power_steps += 1
-        x, more = ascend(prob, update_receivers(prob, y), log, max_iter, tol, allow_socp=True, socp_tol=socp_tol)
-        hist = hist + more
-    return x, hist
-
-
-#: The beam polish runs when (P1a), or the echo QoS of ``ul_qos="echo"``, is within this relative slack
-#: (SINR below twice its floor): on 60 random psi = 1 slots every gain of the polish above 0.5 % was at
-#: such a point (slack <= 0.35), and with the printed sensing channel and ``ul_qos="clean"`` (the
-#: sensing SINR ~1e7 times its floor) it gained nothing at 16 of 16.
-_TIGHT_SLACK = 1.0
-
-
-def _sensing_side_tight(prob: SlotProblem, st) -> bool:
-    """Whether a constraint that ties the beams to the sensing directions is near binding (``st``: the point's state)."""
-    tight = st.slack_sens.min() < _TIGHT_SLACK  # (P1a)
-    if prob.echo_qos:
-        tight |= st.slack_ul.min() < _TIGHT_SLACK  # (P1c) with the echo
-    return bool(tight)
-
-
-def _beam_rounds(prob: SlotProblem, x, st, hist, log, rounds, tol):
-    """Up to ``rounds`` beam polishes (:mod:`aisac_teach.beamforming.polish`) from x (state ``st``), the receivers reset between them.
-
-    Where (P1a) and DL floors bind together, neither the QT ascent nor the power step turns the
-    directions far enough: SLSQP on all beams (exact gradients) does (on 30 random radar-model
-    slots more than 2 % higher at 14, up to 60 %: ``benchmarks/bench_polish.py``).  Each round is
-    kept only if it gains.
-    """
-    from .polish import beam_polish
-
-    for _ in range(rounds):
-        out = beam_polish(prob, x, tol=tol, state=st)
-        if out is None:
-            break
-        log.beam_polishes += 1
-        x, obj = out  # feasible and higher (beam_polish checks)
-        hist = hist + [obj]
-        y = update_receivers(prob, x)
-        st = prob.state(y)
-        if not (st.feasible and st.objective_nats > obj):
-            break  # the closed-form receivers gained nothing: x is a fixed point
-        x, hist = y, hist + [st.objective_nats]
-    return x, hist
 
 
 def _better(prob: SlotProblem, x, incumbent_obj):

@@ -88,13 +88,13 @@ def test_gradients_match_central_differences(any_beam_model):
 
 def test_polish_is_feasible_and_higher_or_declines(beam_model):
     prob, _, _ = beam_model
-    # the point the polish gets inside fast; without the echo QoS's own starts (dark=False), whose
-    # echo-scaled polish (echo_polish.py) already ends where this one would (72.4926 bit/s/Hz at the
-    # radar-model echo slot)
+    # the point the polish gets inside fast, without the echo QoS's own starts (dark=False); with the
+    # echo QoS the echo-scaled polish that ends step 3's SOCP climb (fast._socp_climb) may already end
+    # where this one would, so only the radar-model clean slot must gain
     x = solve_fast(prob, beam_rounds=0, dark=False).x
     st = prob.state(x)
     out = beam_polish(prob, x)
-    if prob.params.sensing_model == "radar":
+    if prob.params.sensing_model == "radar" and not prob.echo_qos:
         # four DL floors, the budget and (P1a) bind at fast's point there (test_powers.py)
         assert out is not None
     if out is not None:

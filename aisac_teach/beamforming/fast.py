@@ -74,7 +74,7 @@ RECOVERY = "none needed: beams are optimised as vectors"
 
 @single_blas_thread
 def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: int = 24, polish_iter: int = 40,
-               fallback_iter: int = 60, tol: float = 1e-7, socp_tol: float = 1e-5,
+               fallback_iter: int = 15, tol: float = 1e-7, socp_tol: float = 1e-5,
                constrained_iter: int = 20, warm_start=None, n_polish: int = 6, dark: bool = True,
                equal_start: bool = True, power_rounds: int = 3, beam_rounds: int = 2,
                constrained: str = "both") -> MethodOutput:
@@ -91,7 +91,8 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
     3. If no candidate meets every QoS, phase 1
        (:func:`aisac_teach.beamforming.feasibility.phase_one`, from the best dual-search
        beams and from the least-power point) finds a feasible point and the constrained
-       ascent (SOCP steps) climbs from it, or certifies that none exists; with
+       ascent (``fallback_iter`` (15) SOCP steps; with the echo QoS the echo-scaled polish after them:
+       :func:`_socp_climb`) climbs from it, or certifies that none exists; with
        ``equal_start`` the equal-power beams of :mod:`aisac_teach.beamforming.equal_power`
        (directions under the DL floors, ``P_max / K`` each), when they meet every QoS, start a
        second constrained ascent (under the radar model it ends well above the ascent from
@@ -322,7 +323,8 @@ _CLIMBS = ("socp", "both", "polish")
 def _climb(prob: SlotProblem, x, log, constrained, fallback_iter, polish_iter, beam_rounds, tol, socp_tol):
     """The constrained ascent from a feasible x: ``(point, history, alternates)``.
 
-    ``"socp"``: QT steps with SOCPs where a closed-form step breaks a constraint (``fallback_iter``);
+    ``"socp"``: QT steps with SOCPs where a closed-form step breaks a constraint (``fallback_iter``;
+    with the echo QoS the echo-scaled polish after them: :func:`_socp_climb`);
     ``"polish"``: closed-form QT steps, then beam polishes; ``"both"``: the SOCP climb's point, and
     the polish climb's as the one alternate (``[(point, history)]``), which :func:`solve_fast`
     compares with its final point, after the power and beam rounds that follow the SOCP climb.
@@ -330,9 +332,34 @@ def _climb(prob: SlotProblem, x, log, constrained, fallback_iter, polish_iter, b
     if constrained == "polish":
         z, hist = _polish_climb(prob, x, log, polish_iter, beam_rounds, tol)
         return z, hist, []
-    y, hist_y = ascend(prob, x, log, fallback_iter, tol, allow_socp=True, socp_tol=socp_tol)
+    y, hist_y = _socp_climb(prob, x, log, fallback_iter, tol, socp_tol)
     alternates = [_polish_climb(prob, x, log, polish_iter, beam_rounds, tol)] if constrained == "both" else []
     return y, hist_y, alternates
+
+
+def _socp_climb(prob: SlotProblem, x, log, fallback_iter, tol, socp_tol):
+    """The SOCP climb of step 3 from a feasible x: ``(point, history)``.
+
+    Up to ``fallback_iter`` constrained QT steps (:func:`aisac_teach.beamforming.steps.ascend`); with
+    the echo QoS, then the echo-scaled polish (:func:`aisac_teach.beamforming.echo_polish.echo_polish`)
+    from their point.  The SOCP steps make their gain in the first few and then creep: on the 10
+    printed-model echo slots of ``bench_beamforming.py --psi 1 --seed 1`` all 60 of the former cap ran
+    at every slot, and after the 15th each gained less than 0.3 %, where the polish in echo-scaled
+    coordinates does not creep; without the echo QoS the power and beam rounds of steps 5 and 6
+    follow anyway.  Against 60 SOCP steps and no echo-scaled polish here, by the median over
+    ``benchmarks/stability.py``'s nanometre positions (``benchmarks/results/stability_climb15_*.md``):
+    printed-model echo slots 0 lower and 4 higher of 10 (``--seed 1``, up to +1.5 %), 1 lower (by
+    5e-6) and 5 higher of 27 (``--seed 2``, up to +0.3 %); radar-model echo slots the same at 20 of 20
+    (``--seed 1``), 1 lower (by 2e-4) and 1 higher of 18 (``--seed 2``); radar-model clean slots the
+    same at all 17 and 19.
+    """
+    y, hist = ascend(prob, x, log, fallback_iter, tol, allow_socp=True, socp_tol=socp_tol)
+    if not prob.echo_qos:
+        return y, hist
+    from .echo_polish import echo_polish
+
+    y, more = echo_polish(prob, y)
+    return y, hist + more[1:]
 
 
 def _polish_climb(prob: SlotProblem, x, log, polish_iter, beam_rounds, tol):

@@ -74,10 +74,10 @@ RECOVERY = "none needed: beams are optimised as vectors"
 
 @single_blas_thread
 def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: int = 24, polish_iter: int = 40,
-               fallback_iter: int = 15, tol: float = 1e-7, socp_tol: float = 1e-5,
+               fallback_iter: int = 60, tol: float = 1e-7, socp_tol: float = 1e-5,
                constrained_iter: int = 20, warm_start=None, n_polish: int = 6, dark: bool = True,
                equal_start: bool = True, power_rounds: int = 3, beam_rounds: int = 2,
-               constrained: str = "both") -> MethodOutput:
+               constrained: str = "both", handover_iter: int = 15) -> MethodOutput:
     """The fast optimiser: dual-uplink search, closed-form receivers, echo-aware polish, SOCP fallback.
 
     1. :func:`aisac_teach.beamforming.dual.search_dual` finds the best DL beams of the
@@ -91,8 +91,9 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
     3. If no candidate meets every QoS, phase 1
        (:func:`aisac_teach.beamforming.feasibility.phase_one`, from the best dual-search
        beams and from the least-power point) finds a feasible point and the constrained
-       ascent (``fallback_iter`` (15) SOCP steps; with the echo QoS the echo-scaled polish after them:
-       :func:`_socp_climb`) climbs from it, or certifies that none exists; with
+       ascent (``fallback_iter`` (60) SOCP steps; with the echo QoS ``handover_iter`` (15) of them,
+       then the echo-scaled polish: :func:`_socp_climb`) climbs from it, or certifies that none
+       exists; with
        ``equal_start`` the equal-power beams of :mod:`aisac_teach.beamforming.equal_power`
        (directions under the DL floors, ``P_max / K`` each), when they meet every QoS, start a
        second constrained ascent (under the radar model it ends well above the ascent from
@@ -140,6 +141,9 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
     cell (9, 4): 22.99 -> 36.40), for one more climb wherever step 3 runs; ``"polish"`` alone
     lost up to 40 %.
 
+    ``handover_iter`` (15): with the echo QoS, how many SOCP steps of step 3's climbs run before the
+    echo-scaled polish takes over (:func:`_socp_climb`); at most ``fallback_iter``.
+
     ``rng`` (a ``numpy.random.Generator``; default ``default_rng(0)``) draws the
     dual search's random starts.  ``warm_start`` (opt-in): dual powers (K,) or (n, K), e.g.
     ``result.dual_powers`` of a neighbouring cell, added to the starts of the dual search
@@ -158,7 +162,7 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
         raise ValueError(f"constrained must be one of {_CLIMBS}, got {constrained!r}")
     _check_options(n_explore=n_explore, n_local=n_local, polish_iter=polish_iter, fallback_iter=fallback_iter,
                    constrained_iter=constrained_iter, n_polish=n_polish, power_rounds=power_rounds,
-                   beam_rounds=beam_rounds, tol=tol, socp_tol=socp_tol)
+                   beam_rounds=beam_rounds, handover_iter=handover_iter, tol=tol, socp_tol=socp_tol)
     log = Log()
     t0 = time.perf_counter()
     rng = np.random.default_rng(0) if rng is None else rng
@@ -216,8 +220,8 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
             start = update_receivers(prob, start)
         x0, ok = phase_one(prob, log, start=start)
         if ok:
-            best, best_hist, alt = _climb(prob, x0, log, constrained, fallback_iter, polish_iter, beam_rounds, tol,
-                                          socp_tol)
+            best, best_hist, alt = _climb(prob, x0, log, constrained, fallback_iter, handover_iter, polish_iter,
+                                          beam_rounds, tol, socp_tol)
             best_obj = best_hist[-1]  # the objective of the point returned
             alternates += alt
         eq = _equal_power_start(prob) if equal_start and not log.certified else None
@@ -226,7 +230,8 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
             # directions chosen under the DL floors is often far inside the sensing floor (P1a)
             # when the DL optimum under-senses: a second start, sometimes a better basin
             log.notes.append("the equal-power beams (directions under the DL floors) meet every QoS: a second start")
-            x, hist, alt = _climb(prob, eq, log, constrained, fallback_iter, polish_iter, beam_rounds, tol, socp_tol)
+            x, hist, alt = _climb(prob, eq, log, constrained, fallback_iter, handover_iter, polish_iter, beam_rounds,
+                                  tol, socp_tol)
             alternates += alt
             better, obj = _better(prob, x, best_obj)
             if better:
@@ -302,7 +307,8 @@ def polish_start(prob: SlotProblem, x, log, *, constrained: str = "both", polish
 
 #: The smallest value of each whole-number option of :func:`solve_fast`.
 _INT_OPTIONS = {"n_explore": 0, "n_local": 1, "polish_iter": 0, "fallback_iter": 0, "constrained_iter": 0,
-                "n_polish": 1, "power_rounds": 0, "beam_rounds": 0}
+                "n_polish": 1, "power_rounds": 0, "beam_rounds": 0,
+                "handover_iter": 0}
 
 
 def _check_options(**options) -> None:
@@ -320,11 +326,12 @@ def _check_options(**options) -> None:
 _CLIMBS = ("socp", "both", "polish")
 
 
-def _climb(prob: SlotProblem, x, log, constrained, fallback_iter, polish_iter, beam_rounds, tol, socp_tol):
+def _climb(prob: SlotProblem, x, log, constrained, fallback_iter, handover_iter, polish_iter, beam_rounds, tol,
+           socp_tol):
     """The constrained ascent from a feasible x: ``(point, history, alternates)``.
 
     ``"socp"``: QT steps with SOCPs where a closed-form step breaks a constraint (``fallback_iter``;
-    with the echo QoS the echo-scaled polish after them: :func:`_socp_climb`);
+    with the echo QoS ``handover_iter``, then the echo-scaled polish: :func:`_socp_climb`);
     ``"polish"``: closed-form QT steps, then beam polishes; ``"both"``: the SOCP climb's point, and
     the polish climb's as the one alternate (``[(point, history)]``), which :func:`solve_fast`
     compares with its final point, after the power and beam rounds that follow the SOCP climb.
@@ -332,32 +339,33 @@ def _climb(prob: SlotProblem, x, log, constrained, fallback_iter, polish_iter, b
     if constrained == "polish":
         z, hist = _polish_climb(prob, x, log, polish_iter, beam_rounds, tol)
         return z, hist, []
-    y, hist_y = _socp_climb(prob, x, log, fallback_iter, tol, socp_tol)
+    y, hist_y = _socp_climb(prob, x, log, fallback_iter, handover_iter, tol, socp_tol)
     alternates = [_polish_climb(prob, x, log, polish_iter, beam_rounds, tol)] if constrained == "both" else []
     return y, hist_y, alternates
 
 
-def _socp_climb(prob: SlotProblem, x, log, fallback_iter, tol, socp_tol):
+def _socp_climb(prob: SlotProblem, x, log, fallback_iter, handover_iter, tol, socp_tol):
     """The SOCP climb of step 3 from a feasible x: ``(point, history)``.
 
-    Up to ``fallback_iter`` constrained QT steps (:func:`aisac_teach.beamforming.steps.ascend`); with
-    the echo QoS, then the echo-scaled polish (:func:`aisac_teach.beamforming.echo_polish.echo_polish`)
-    from their point.  The SOCP steps make their gain in the first few and then creep: on the 10
-    printed-model echo slots of ``bench_beamforming.py --psi 1 --seed 1`` all 60 of the former cap ran
-    at every slot, and after the 15th each gained less than 0.3 %, where the polish in echo-scaled
-    coordinates does not creep; without the echo QoS the power and beam rounds of steps 5 and 6
-    follow anyway.  Against 60 SOCP steps and no echo-scaled polish here, by the median over
-    ``benchmarks/stability.py``'s nanometre positions (``benchmarks/results/stability_climb15_*.md``):
-    printed-model echo slots 0 lower and 4 higher of 10 (``--seed 1``, up to +1.5 %), 1 lower (by
-    5e-6) and 5 higher of 27 (``--seed 2``, up to +0.3 %); radar-model echo slots the same at 20 of 20
-    (``--seed 1``), 1 lower (by 2e-4) and 1 higher of 18 (``--seed 2``); radar-model clean slots the
-    same at all 17 and 19.
+    Up to ``fallback_iter`` constrained QT steps (:func:`aisac_teach.beamforming.steps.ascend`).  With
+    the echo QoS, at most ``handover_iter`` of them, then the echo-scaled polish
+    (:func:`aisac_teach.beamforming.echo_polish.echo_polish`) from their point: there the SOCP steps
+    make their gain in the first few and then creep along the echo QoS (on the 10 printed-model echo
+    slots of ``bench_beamforming.py --psi 1 --seed 1`` all 60 steps ran at every slot, and after the
+    15th each gained less than 0.3 %), where the polish in echo-scaled coordinates does not.  Against
+    60 SOCP steps without that polish, by the median over ``benchmarks/stability.py``'s nanometre
+    positions (``benchmarks/results/stability_climb15_*.md``): printed-model echo slots 0 lower and
+    4 higher of 10 (``--seed 1``, up to +1.5 %), 1 lower (by 5e-6) and 5 higher of 27 (``--seed 2``,
+    up to +0.3 %); radar-model echo slots the same at 20 of 20 (``--seed 1``), 1 lower (by 2e-4) and
+    1 higher of 18 (``--seed 2``).  Without the echo QoS no such polish follows in step 3, and 15
+    steps there moved the quick preset's radar-model cells by -0.4 % to +1.0 % (45 lower, 29 higher
+    of its rate-map values), so the cap stays ``fallback_iter``.
     """
-    y, hist = ascend(prob, x, log, fallback_iter, tol, allow_socp=True, socp_tol=socp_tol)
     if not prob.echo_qos:
-        return y, hist
+        return ascend(prob, x, log, fallback_iter, tol, allow_socp=True, socp_tol=socp_tol)
     from .echo_polish import echo_polish
 
+    y, hist = ascend(prob, x, log, min(fallback_iter, handover_iter), tol, allow_socp=True, socp_tol=socp_tol)
     y, more = echo_polish(prob, y)
     return y, hist + more[1:]
 

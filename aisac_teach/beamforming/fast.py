@@ -63,7 +63,7 @@ from .blas import single_blas_thread
 from .problem import SlotProblem
 from .result import MethodOutput, certification
 from .feasibility import phase_one
-from .powers import power_step
+from .rounds import beam_polish_rounds, finish_point
 from .steps import Log, ascend, initial_beams, update_receivers
 
 __all__ = ["solve_fast", "polish_start", "finish_point"]
@@ -77,7 +77,7 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
                fallback_iter: int = 60, tol: float = 1e-7, socp_tol: float = 1e-5,
                constrained_iter: int = 20, warm_start=None, n_polish: int = 6, dark: bool = True,
                equal_start: bool = True, power_rounds: int = 3, beam_rounds: int = 2,
-               constrained: str = "both") -> MethodOutput:
+               constrained: str = "both", handover_iter: int = 15) -> MethodOutput:
     """The fast optimiser: dual-uplink search, closed-form receivers, echo-aware polish, SOCP fallback.
 
     1. :func:`aisac_teach.beamforming.dual.search_dual` finds the best DL beams of the
@@ -91,7 +91,9 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
     3. If no candidate meets every QoS, phase 1
        (:func:`aisac_teach.beamforming.feasibility.phase_one`, from the best dual-search
        beams and from the least-power point) finds a feasible point and the constrained
-       ascent (SOCP steps) climbs from it, or certifies that none exists; with
+       ascent (``fallback_iter`` (60) SOCP steps; with the echo QoS ``handover_iter`` (15) of them,
+       then the echo-scaled polish: :func:`_socp_climb`) climbs from it, or certifies that none
+       exists; with
        ``equal_start`` the equal-power beams of :mod:`aisac_teach.beamforming.equal_power`
        (directions under the DL floors, ``P_max / K`` each), when they meet every QoS, start a
        second constrained ascent (under the radar model it ends well above the ascent from
@@ -114,10 +116,12 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
        returned if it ends higher, so ``dark=True`` never ends below ``dark=False``.
 
     5. With psi = 1, up to ``power_rounds`` (3) rounds of the power step and the constrained
-       ascent from the best point (:func:`_power_rounds`), each kept only if it gains.
+       ascent from the best point (:func:`aisac_teach.beamforming.rounds.finish_point`), each kept
+       only if it gains.
     6. With psi = 1, where (P1a) or the echo QoS is near binding (and, where step 3 ran, a DL
-       floor), up to ``beam_rounds`` (2) beam polishes (:func:`_beam_rounds`), the receivers
-       reset between them, each kept only if it gains.  The DL floors count only after step 3:
+       floor), up to ``beam_rounds`` (2) beam polishes
+       (:func:`~aisac_teach.beamforming.rounds.beam_polish_rounds`), the receivers reset between
+       them, each kept only if it gains.  The DL floors count only after step 3:
        there, at a radar-model echo slot of ``benchmarks/audit_fast.py --seed 31`` (h = 100 m, UE
        seed 4243, cell (13, 2)) the ascent stopped 1.04 % below SLSQP's point with only DL floors
        binding, and the rounds close that gap (4.86 s against 4.62 s there; on the 30 echo slots
@@ -137,6 +141,9 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
     cell (9, 4): 22.99 -> 36.40), for one more climb wherever step 3 runs; ``"polish"`` alone
     lost up to 40 %.
 
+    ``handover_iter`` (15): with the echo QoS, how many SOCP steps of step 3's climbs run before the
+    echo-scaled polish takes over (:func:`_socp_climb`); at most ``fallback_iter``.
+
     ``rng`` (a ``numpy.random.Generator``; default ``default_rng(0)``) draws the
     dual search's random starts.  ``warm_start`` (opt-in): dual powers (K,) or (n, K), e.g.
     ``result.dual_powers`` of a neighbouring cell, added to the starts of the dual search
@@ -155,7 +162,7 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
         raise ValueError(f"constrained must be one of {_CLIMBS}, got {constrained!r}")
     _check_options(n_explore=n_explore, n_local=n_local, polish_iter=polish_iter, fallback_iter=fallback_iter,
                    constrained_iter=constrained_iter, n_polish=n_polish, power_rounds=power_rounds,
-                   beam_rounds=beam_rounds, tol=tol, socp_tol=socp_tol)
+                   beam_rounds=beam_rounds, handover_iter=handover_iter, tol=tol, socp_tol=socp_tol)
     log = Log()
     t0 = time.perf_counter()
     rng = np.random.default_rng(0) if rng is None else rng
@@ -213,8 +220,8 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
             start = update_receivers(prob, start)
         x0, ok = phase_one(prob, log, start=start)
         if ok:
-            best, best_hist, alt = _climb(prob, x0, log, constrained, fallback_iter, polish_iter, beam_rounds, tol,
-                                          socp_tol)
+            best, best_hist, alt = _climb(prob, x0, log, constrained, fallback_iter, handover_iter, polish_iter,
+                                          beam_rounds, tol, socp_tol)
             best_obj = best_hist[-1]  # the objective of the point returned
             alternates += alt
         eq = _equal_power_start(prob) if equal_start and not log.certified else None
@@ -223,7 +230,8 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
             # directions chosen under the DL floors is often far inside the sensing floor (P1a)
             # when the DL optimum under-senses: a second start, sometimes a better basin
             log.notes.append("the equal-power beams (directions under the DL floors) meet every QoS: a second start")
-            x, hist, alt = _climb(prob, eq, log, constrained, fallback_iter, polish_iter, beam_rounds, tol, socp_tol)
+            x, hist, alt = _climb(prob, eq, log, constrained, fallback_iter, handover_iter, polish_iter, beam_rounds,
+                                  tol, socp_tol)
             alternates += alt
             better, obj = _better(prob, x, best_obj)
             if better:
@@ -290,34 +298,17 @@ def polish_start(prob: SlotProblem, x, log, *, constrained: str = "both", polish
         blocked = log.blocked
         if blocked:
             if constrained == "polish":
-                x, hist = _beam_rounds(prob, x, prob.state(x), hist, log, beam_rounds, tol)
+                x, hist = beam_polish_rounds(prob, x, prob.state(x), hist, log, beam_rounds, tol)
             else:
                 x, more = ascend(prob, x, log, constrained_iter, tol, allow_socp=True, socp_tol=socp_tol)
                 hist = hist + more
     return x, hist, blocked
 
 
-def finish_point(prob: SlotProblem, x, hist, log, *, constrained: str = "both", power_rounds: int = 3,
-                 constrained_iter: int = 20, beam_rounds: int = 2, tol: float = 1e-7, socp_tol: float = 1e-5,
-                 dl_floors: bool = False):
-    """Steps 5 and 6 from a feasible x (psi = 1): the power rounds, then the beam rounds where (P1a) or the echo QoS is near binding.
-
-    ``dl_floors``: the beam rounds also where a DL floor is near binding (fast: where its step 3
-    ran).  Returns ``(x, history)``; each round is kept only if it gains, so x ends feasible and
-    not lower.  Defaults: :func:`solve_fast`'s.
-    """
-    if prob.psi and power_rounds and constrained != "polish":
-        x, hist = _power_rounds(prob, x, hist, log, power_rounds, constrained_iter, tol, socp_tol)
-    if prob.psi and beam_rounds:
-        st = prob.state(x)
-        if _sensing_side_tight(prob, st) or (dl_floors and st.slack_dl.min() < _TIGHT_SLACK):
-            x, hist = _beam_rounds(prob, x, st, hist, log, beam_rounds, tol)
-    return x, hist
-
-
 #: The smallest value of each whole-number option of :func:`solve_fast`.
 _INT_OPTIONS = {"n_explore": 0, "n_local": 1, "polish_iter": 0, "fallback_iter": 0, "constrained_iter": 0,
-                "n_polish": 1, "power_rounds": 0, "beam_rounds": 0}
+                "n_polish": 1, "power_rounds": 0, "beam_rounds": 0,
+                "handover_iter": 0}
 
 
 def _check_options(**options) -> None:
@@ -335,10 +326,12 @@ def _check_options(**options) -> None:
 _CLIMBS = ("socp", "both", "polish")
 
 
-def _climb(prob: SlotProblem, x, log, constrained, fallback_iter, polish_iter, beam_rounds, tol, socp_tol):
+def _climb(prob: SlotProblem, x, log, constrained, fallback_iter, handover_iter, polish_iter, beam_rounds, tol,
+           socp_tol):
     """The constrained ascent from a feasible x: ``(point, history, alternates)``.
 
-    ``"socp"``: QT steps with SOCPs where a closed-form step breaks a constraint (``fallback_iter``);
+    ``"socp"``: QT steps with SOCPs where a closed-form step breaks a constraint (``fallback_iter``;
+    with the echo QoS ``handover_iter``, then the echo-scaled polish: :func:`_socp_climb`);
     ``"polish"``: closed-form QT steps, then beam polishes; ``"both"``: the SOCP climb's point, and
     the polish climb's as the one alternate (``[(point, history)]``), which :func:`solve_fast`
     compares with its final point, after the power and beam rounds that follow the SOCP climb.
@@ -346,15 +339,41 @@ def _climb(prob: SlotProblem, x, log, constrained, fallback_iter, polish_iter, b
     if constrained == "polish":
         z, hist = _polish_climb(prob, x, log, polish_iter, beam_rounds, tol)
         return z, hist, []
-    y, hist_y = ascend(prob, x, log, fallback_iter, tol, allow_socp=True, socp_tol=socp_tol)
+    y, hist_y = _socp_climb(prob, x, log, fallback_iter, handover_iter, tol, socp_tol)
     alternates = [_polish_climb(prob, x, log, polish_iter, beam_rounds, tol)] if constrained == "both" else []
     return y, hist_y, alternates
+
+
+def _socp_climb(prob: SlotProblem, x, log, fallback_iter, handover_iter, tol, socp_tol):
+    """The SOCP climb of step 3 from a feasible x: ``(point, history)``.
+
+    Up to ``fallback_iter`` constrained QT steps (:func:`aisac_teach.beamforming.steps.ascend`).  With
+    the echo QoS, at most ``handover_iter`` of them, then the echo-scaled polish
+    (:func:`aisac_teach.beamforming.echo_polish.echo_polish`) from their point: there the SOCP steps
+    make their gain in the first few and then creep along the echo QoS (on the 10 printed-model echo
+    slots of ``bench_beamforming.py --psi 1 --seed 1`` all 60 steps ran at every slot, and after the
+    15th each gained less than 0.3 %), where the polish in echo-scaled coordinates does not.  Against
+    60 SOCP steps without that polish, by the median over ``benchmarks/stability.py``'s nanometre
+    positions (``benchmarks/results/stability_climb15_*.md``): printed-model echo slots 0 lower and
+    4 higher of 10 (``--seed 1``, up to +1.5 %), 1 lower (by 5e-6) and 5 higher of 27 (``--seed 2``,
+    up to +0.3 %); radar-model echo slots the same at 20 of 20 (``--seed 1``), 1 lower (by 2e-4) and
+    1 higher of 18 (``--seed 2``).  Without the echo QoS no such polish follows in step 3, and 15
+    steps there moved the quick preset's radar-model cells by -0.4 % to +1.0 % (45 lower, 29 higher
+    of its rate-map values), so the cap stays ``fallback_iter``.
+    """
+    if not prob.echo_qos:
+        return ascend(prob, x, log, fallback_iter, tol, allow_socp=True, socp_tol=socp_tol)
+    from .echo_polish import echo_polish
+
+    y, hist = ascend(prob, x, log, min(fallback_iter, handover_iter), tol, allow_socp=True, socp_tol=socp_tol)
+    y, more = echo_polish(prob, y)
+    return y, hist + more[1:]
 
 
 def _polish_climb(prob: SlotProblem, x, log, polish_iter, beam_rounds, tol):
     """Closed-form QT steps from x (they stop where one would break a constraint), then beam polishes."""
     z, hist = ascend(prob, x, log, polish_iter, tol, allow_socp=False)
-    return _beam_rounds(prob, z, prob.state(z), hist, log, max(beam_rounds, 1), tol)
+    return beam_polish_rounds(prob, z, prob.state(z), hist, log, max(beam_rounds, 1), tol)
 
 
 def _equal_power_start(prob: SlotProblem):
@@ -370,65 +389,6 @@ def _equal_power_start(prob: SlotProblem):
         if prob.state(x).feasible:
             return x
     return None
-
-
-def _power_rounds(prob: SlotProblem, x, hist, log, rounds, max_iter, tol, socp_tol):
-    """Alternate the power step (:mod:`aisac_teach.beamforming.powers`) and the constrained QT ascent from x.
-
-    The QT ascent creeps along the beams' amplitudes where the SINRs are high (its surrogate is
-    SINR times more curved there than the rate): with the directions fixed, the best powers are a
-    (K + J)-dimensional problem under linear constraints, solved in milliseconds, after which the
-    ascent goes on with the new amplitudes.  A round happens only if the power step gains (the
-    ascent after it is monotone).
-    """
-    for _ in range(rounds):
-        y = power_step(prob, x)
-        if y is None:
-            break
-        log.power_steps += 1
-        x, more = ascend(prob, update_receivers(prob, y), log, max_iter, tol, allow_socp=True, socp_tol=socp_tol)
-        hist = hist + more
-    return x, hist
-
-
-#: The beam polish runs when (P1a), or the echo QoS of ``ul_qos="echo"``, is within this relative slack
-#: (SINR below twice its floor): on 60 random psi = 1 slots every gain of the polish above 0.5 % was at
-#: such a point (slack <= 0.35), and with the printed sensing channel and ``ul_qos="clean"`` (the
-#: sensing SINR ~1e7 times its floor) it gained nothing at 16 of 16.
-_TIGHT_SLACK = 1.0
-
-
-def _sensing_side_tight(prob: SlotProblem, st) -> bool:
-    """Whether a constraint that ties the beams to the sensing directions is near binding (``st``: the point's state)."""
-    tight = st.slack_sens.min() < _TIGHT_SLACK  # (P1a)
-    if prob.echo_qos:
-        tight |= st.slack_ul.min() < _TIGHT_SLACK  # (P1c) with the echo
-    return bool(tight)
-
-
-def _beam_rounds(prob: SlotProblem, x, st, hist, log, rounds, tol):
-    """Up to ``rounds`` beam polishes (:mod:`aisac_teach.beamforming.polish`) from x (state ``st``), the receivers reset between them.
-
-    Where (P1a) and DL floors bind together, neither the QT ascent nor the power step turns the
-    directions far enough: SLSQP on all beams (exact gradients) does (on 30 random radar-model
-    slots more than 2 % higher at 14, up to 60 %: ``benchmarks/bench_polish.py``).  Each round is
-    kept only if it gains.
-    """
-    from .polish import beam_polish
-
-    for _ in range(rounds):
-        out = beam_polish(prob, x, tol=tol, state=st)
-        if out is None:
-            break
-        log.beam_polishes += 1
-        x, obj = out  # feasible and higher (beam_polish checks)
-        hist = hist + [obj]
-        y = update_receivers(prob, x)
-        st = prob.state(y)
-        if not (st.feasible and st.objective_nats > obj):
-            break  # the closed-form receivers gained nothing: x is a fixed point
-        x, hist = y, hist + [st.objective_nats]
-    return x, hist
 
 
 def _better(prob: SlotProblem, x, incumbent_obj):

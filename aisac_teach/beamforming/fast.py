@@ -352,7 +352,7 @@ def _socp_climb(prob: SlotProblem, x, log, fallback_iter, handover_iter, tol, so
     (:func:`aisac_teach.beamforming.echo_polish.echo_polish`) from their point: there the SOCP steps
     make their gain in the first few and then creep along the echo QoS (on the 10 printed-model echo
     slots of ``bench_beamforming.py --psi 1 --seed 1`` all 60 steps ran at every slot, and after the
-    15th each gained less than 0.3 %), where the polish in echo-scaled coordinates does not.  Against
+    15th each gained at most 0.35 %), where the polish in echo-scaled coordinates does not.  Against
     60 SOCP steps without that polish, by the median over ``benchmarks/stability.py``'s nanometre
     positions (``benchmarks/results/stability_climb15_*.md``): printed-model echo slots 0 lower and
     4 higher of 10 (``--seed 1``, up to +1.5 %), 1 lower (by 5e-6) and 5 higher of 27 (``--seed 2``,

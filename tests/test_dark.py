@@ -80,8 +80,8 @@ def test_step_3_still_runs_where_the_echo_qos_binds_and_there_it_can_win():
     _, _, prob = _slot(60.0, 5056, (2, 16))
     echo_step, seen = dark_module.echo_step, []
 
-    def spy(*args):
-        seen.append(echo_step(*args))
+    def spy(*args, **kwargs):
+        seen.append(echo_step(*args, **kwargs))
         return seen[-1]
 
     with mock.patch.object(dark_module, "echo_step", spy):
@@ -90,3 +90,36 @@ def test_step_3_still_runs_where_the_echo_qos_binds_and_there_it_can_win():
     assert prob.state(point).slack_ul.min() <= 1e-2 and need_fallback
     assert "no dual-search candidate met every QoS: phase 1 and the constrained ascent" in res.log.notes
     assert prob.state(res.x).feasible and prob.state(res.x).objective_nats >= 1.02 * obj
+
+
+@pytest.mark.parametrize("model", ["paper", "radar"])
+def test_dark_and_priced_starts_run_only_where_the_dual_search_beams_miss_the_echo_qos(model):
+    """h = 200 m, UE seed 5118, cell (15, 19): the printed model's echo binds at the DL optimum, the radar model's does not.
+
+    Under the radar model the dual search's beams meet every UL floor and miss (P1a) instead, and
+    none of the dark and priced starts meets every constraint there: fast skips them.
+    """
+    _, _, prob = _slot(200.0, 5118, (15, 19), model)
+    binds, calls = [], []
+    real_binds, real_starts = dark_module.echo_binds, dark_module.dark_starts
+
+    def spy_binds(*args):
+        binds.append(real_binds(*args))
+        return binds[-1]
+
+    def spy_starts(*args, **kwargs):
+        calls.append(real_starts(*args, **kwargs))
+        return calls[-1]
+
+    with mock.patch.object(dark_module, "echo_binds", spy_binds), \
+            mock.patch.object(dark_module, "dark_starts", spy_starts):
+        res = solve_fast(prob)
+    assert res.x is not None and prob.state(res.x).feasible
+    assert binds == [model == "paper"]
+    assert len(calls) == (1 if model == "paper" else 0)
+    if model == "paper":
+        assert calls[0], "the printed model's dark or priced starts meet every constraint here"
+    else:
+        assert dark_starts(prob, np.random.default_rng(0)) == []
+    base = at.beamforming.steps.update_receivers(prob, at.beamforming.steps.initial_beams(prob, "rzf"))
+    assert not real_binds(prob, base, [])

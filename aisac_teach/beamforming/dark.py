@@ -34,7 +34,7 @@ import numpy as np
 from .problem import SlotProblem, VectorBeams
 from .steps import update_receivers
 
-__all__ = ["dark_sets", "dark_starts", "echo_step"]
+__all__ = ["dark_sets", "dark_starts", "echo_binds", "echo_step"]
 
 
 class _Projected:
@@ -121,7 +121,23 @@ def dark_starts(prob: SlotProblem, rng, n_explore: int = 128, n_local: int = 12,
     return starts
 
 
-def echo_step(prob: SlotProblem, rng, polish):
+def echo_binds(prob: SlotProblem, base: VectorBeams, beams) -> bool:
+    """Whether the dual search's DL beams miss the echo QoS: some of ``beams`` ((K, Q) each) fails a UL floor (12c).
+
+    Each is taken without sensing beams, with the receivers of ``base`` updated to it
+    (:func:`aisac_teach.beamforming.steps.update_receivers`).  False when ``beams`` is empty:
+    then no beams meet the DL floors (12b) under the power budget, and neither do the dark
+    and priced starts, which search smaller sets of DL beams.
+    """
+    for w in beams:
+        x = base.copy()
+        x.w, x.r = w, np.zeros_like(base.r)
+        if np.any(prob.state(update_receivers(prob, x)).slack_ul < 0):
+            return True
+    return False
+
+
+def echo_step(prob: SlotProblem, rng, polish, starts: bool = True):
     """Step 4 of :func:`aisac_teach.beamforming.fast.solve_fast` with the echo QoS: the dark and priced starts, then the echo-scaled polish.
 
     ``polish(x) -> (x, history, blocked)`` is fast's ascent from a start.  Returns ``(point, objective, history, need_fallback)``: the best
@@ -143,12 +159,19 @@ def echo_step(prob: SlotProblem, rng, polish):
     polished start and phase 1's point each start the SLSQP polish in echo-scaled
     coordinates (:func:`aisac_teach.beamforming.echo_polish.echo_polish`), which moves along the
     echo QoS where fast's SOCP climb from phase 1 crept (``benchmarks/results/echo_polish.md``).
+
+    ``starts=False`` skips the dark and priced starts: fast passes :func:`echo_binds` of its
+    dual-search candidates.  Where their beams meet the echo QoS, what they miss is another
+    floor, (P1a) under the radar model, and starts that trade DL rate for a smaller echo do
+    not help with it: under the radar model none of them met every constraint at the 16 echo
+    slots of ``bench_beamforming.py --psi 1 --seed 1`` where no candidate did either.  Skipping them
+    there took 0.3-0.6 s off a slot.
     """
     from .echo_polish import echo_polish
     from .feasibility import phase_one
 
     found, found_obj, found_hist = None, None, []
-    for x in dark_starts(prob, rng):
+    for x in dark_starts(prob, rng) if starts else []:
         x, hist, _ = polish(x)
         st = prob.state(x)
         if st.feasible and (found_obj is None or st.objective_nats > found_obj):

@@ -195,9 +195,10 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
         # the echo QoS: its starts, and whether phase 1 and the climbs below must still run, are
         # dark.echo_step's; only the echo QoS runs dark.py (cachekey.CONDITIONAL_MODULES), so a
         # change there keeps the keys of every result with the clean UL QoS
-        from .dark import echo_step
+        from .dark import echo_binds, echo_step
 
-        dark_best, dark_obj, dark_hist, need_fallback = echo_step(prob, rng, polish)
+        starts = echo_binds(prob, base, [w for _, w, _ in found])
+        dark_best, dark_obj, dark_hist, need_fallback = echo_step(prob, rng, polish, starts=starts)
     if dual_powers is None and found:  # no feasible candidate: still the DL optimum's dual powers
         dual_powers = _simplex(found[0][2])
     closest = None
@@ -307,8 +308,7 @@ def polish_start(prob: SlotProblem, x, log, *, constrained: str = "both", polish
 
 #: The smallest value of each whole-number option of :func:`solve_fast`.
 _INT_OPTIONS = {"n_explore": 0, "n_local": 1, "polish_iter": 0, "fallback_iter": 0, "constrained_iter": 0,
-                "n_polish": 1, "power_rounds": 0, "beam_rounds": 0,
-                "handover_iter": 0}
+                "n_polish": 1, "power_rounds": 0, "beam_rounds": 0, "handover_iter": 0}
 
 
 def _check_options(**options) -> None:

@@ -92,14 +92,18 @@ def test_step_3_still_runs_where_the_echo_qos_binds_and_there_it_can_win():
     assert prob.state(res.x).feasible and prob.state(res.x).objective_nats >= 1.02 * obj
 
 
-@pytest.mark.parametrize("model", ["paper", "radar"])
-def test_dark_and_priced_starts_run_only_where_the_dual_search_beams_miss_the_echo_qos(model):
-    """h = 200 m, UE seed 5118, cell (15, 19): the printed model's echo binds at the DL optimum, the radar model's does not.
+@pytest.mark.parametrize("model,altitude_m,seed,cell", [("paper", 200.0, 5118, (15, 19)), ("radar", 200.0, 5118, (15, 19)),
+                                                        ("radar", 60.0, 9038, (4, 10))])
+def test_dark_and_priced_starts_are_skipped_only_where_they_cannot_mend_what_the_dual_search_misses(
+        model, altitude_m, seed, cell):
+    """Where no dual-search candidate meets every QoS and none misses the UL one, the misses are (P1a)'s: fast skips the starts.
 
-    Under the radar model the dual search's beams meet every UL floor and miss (P1a) instead, and
-    none of the dark and priced starts meets every constraint there: fast skips them.
+    h = 200 m, UE seed 5118, cell (15, 19): no candidate is feasible; the printed model's miss the
+    echo QoS, the radar model's meet it and miss (P1a), and there no dark or priced start meets
+    every constraint.  h = 60 m, UE seed 9038, cell (4, 10), radar model: a candidate is feasible,
+    and the starts run (three priced ones meet every constraint).
     """
-    _, _, prob = _slot(200.0, 5118, (15, 19), model)
+    _, _, prob = _slot(altitude_m, seed, cell, model)
     binds, calls = [], []
     real_binds, real_starts = dark_module.echo_binds, dark_module.dark_starts
 
@@ -115,11 +119,12 @@ def test_dark_and_priced_starts_run_only_where_the_dual_search_beams_miss_the_ec
             mock.patch.object(dark_module, "dark_starts", spy_starts):
         res = solve_fast(prob)
     assert res.x is not None and prob.state(res.x).feasible
-    assert binds == [model == "paper"]
-    assert len(calls) == (1 if model == "paper" else 0)
-    if model == "paper":
-        assert calls[0], "the printed model's dark or priced starts meet every constraint here"
-    else:
+    skipped = model == "radar" and seed == 5118
+    assert binds == ([] if seed == 9038 else [not skipped])  # a feasible candidate decides without it
+    assert len(calls) == (0 if skipped else 1)
+    if skipped:
         assert dark_starts(prob, np.random.default_rng(0)) == []
+    else:
+        assert calls[0], "some dark or priced start meets every constraint here"
     base = at.beamforming.steps.update_receivers(prob, at.beamforming.steps.initial_beams(prob, "rzf"))
     assert not real_binds(prob, base, [])

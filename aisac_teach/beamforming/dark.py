@@ -160,12 +160,15 @@ def echo_step(prob: SlotProblem, rng, polish, starts: bool = True):
     coordinates (:func:`aisac_teach.beamforming.echo_polish.echo_polish`), which moves along the
     echo QoS where fast's SOCP climb from phase 1 crept (``benchmarks/results/echo_polish.md``).
 
-    ``starts=False`` skips the dark and priced starts: fast passes :func:`echo_binds` of its
-    dual-search candidates.  Where their beams meet the echo QoS, what they miss is another
-    floor, (P1a) under the radar model, and starts that trade DL rate for a smaller echo do
-    not help with it: under the radar model none of them met every constraint at the 16 echo
-    slots of ``bench_beamforming.py --psi 1 --seed 1`` where no candidate did either.  Skipping them
-    there took 0.3-0.6 s off a slot.
+    ``starts=False`` skips the dark and priced starts.  fast passes False where no dual-search
+    candidate meets every constraint and each meets the UL floors (12c) (:func:`echo_binds` is
+    False): what they miss is then the sensing floor (P1a), and starts that trade DL rate for a
+    smaller echo do not mend it.  At every such slot of ``bench_beamforming.py --psi 1`` with
+    seeds 1 and 2 (30 of the 39 radar-model echo slots, none of the 37 printed-model ones) none
+    of them met every constraint, so skipping them changes no result there and takes 0.3-0.6 s
+    off the slot.
+    Where a candidate is feasible they stay: the priced starts then gave fast's result at
+    radar-model slot 9074 of ``--seed 2`` (h = 300 m, 175.9 bit/s/Hz, against 169.0 without them).
     """
     from .echo_polish import echo_polish
     from .feasibility import phase_one

@@ -197,7 +197,9 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
         # change there keeps the keys of every result with the clean UL QoS
         from .dark import echo_binds, echo_step
 
-        starts = echo_binds(prob, base, [w for _, w, _ in found])
+        # the dark and priced starts trade DL rate for a smaller echo; where no candidate meets every
+        # QoS and none misses the UL one, they miss (P1a), which those starts do not mend (dark.echo_step)
+        starts = best is not None or echo_binds(prob, base, [w for _, w, _ in found])
         dark_best, dark_obj, dark_hist, need_fallback = echo_step(prob, rng, polish, starts=starts)
     if dual_powers is None and found:  # no feasible candidate: still the DL optimum's dual powers
         dual_powers = _simplex(found[0][2])

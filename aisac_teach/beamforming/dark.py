@@ -166,9 +166,10 @@ def echo_step(prob: SlotProblem, rng, polish, starts: bool = True):
     echo, mend only by sensing beams taken from the DL power (:func:`_light_dark`).  At every such
     slot of ``bench_beamforming.py --psi 1`` with seeds 1 and 2 (30 of the 39 radar-model echo
     slots, none of the 37 printed-model ones) none of them met every constraint, so skipping them
-    changes no result there and takes 0.3-0.6 s off the slot.  Where a candidate is feasible they
-    stay: the priced starts then gave fast's result at radar-model slot 9074 of ``--seed 2``
-    (h = 300 m, 175.9 bit/s/Hz, against 169.0 without them).
+    changes no result there and takes 0.26-0.38 s off the slot
+    (``benchmarks/results/gate29_radar_echo.md``).  Where a candidate is feasible they stay: the
+    priced starts then gave fast's result at radar-model slot 9074 of ``--seed 2`` (h = 300 m,
+    175.9 bit/s/Hz, against 169.0 without them).
     """
     from .echo_polish import echo_polish
     from .feasibility import phase_one

@@ -50,7 +50,8 @@ STAGES = (
     ("constrained climbs from phase 1 / equal power", "beamforming/fast.py", "_climb"),
     ("phase 1", "beamforming/feasibility.py", "phase_one"),
     ("dark starts (echo QoS)", "beamforming/dark.py", "dark_starts"),
-    ("power rounds", "beamforming/fast.py", "_power_rounds"),
+    ("power rounds", "beamforming/rounds.py", "_power_rounds"),
+    ("echo-scaled polish (echo QoS)", "beamforming/echo_polish.py", "echo_polish"),
     ("beam polish (SLSQP)", "beamforming/polish.py", "beam_polish"),
     # the beam polish's compiled evaluation (closed_forms_jit.py); a stage that never ran is not reported
     ("· objective and gradients (compiled)", "beamforming/closed_forms_jit.py", "beam_model_evaluate"),

@@ -1,5 +1,6 @@
 """benchmarks/profile_fast.py: the stages of fast it reports, under either sensing model."""
 
+import ast
 import sys
 from pathlib import Path
 
@@ -25,3 +26,13 @@ def test_bad_kinds_and_models_are_refused():
         pf.main(["--kinds", "psi2"])
     with pytest.raises(SystemExit):
         pf.main(["--sensing-model", "sonar"])
+
+
+def test_every_stage_names_a_function_its_module_defines():
+    """A stage whose function moved would silently drop out of every report (a stage that never ran is not shown)."""
+    for label, path, name in pf.STAGES:
+        if not path:  # a solver's builtin, matched by name
+            continue
+        tree = ast.parse((ROOT / "aisac_teach" / path).read_text())
+        defined = {n.name for n in ast.walk(tree) if isinstance(n, (ast.FunctionDef, ast.ClassDef))}
+        assert name in defined, f"{label}: aisac_teach/{path} defines no {name}"

@@ -126,8 +126,8 @@ def echo_binds(prob: SlotProblem, base: VectorBeams, beams) -> bool:
 
     Each is taken without sensing beams, with the receivers of ``base`` updated to it
     (:func:`aisac_teach.beamforming.steps.update_receivers`).  False when ``beams`` is empty:
-    then no beams meet the DL floors (12b) under the power budget, and neither do the dark
-    and priced starts, which search smaller sets of DL beams.
+    then the dual search found no beams that meet the DL floors (12b) under the power budget,
+    and the dark and priced starts search subsets of the same beams.
     """
     for w in beams:
         x = base.copy()

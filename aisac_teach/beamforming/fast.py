@@ -198,7 +198,8 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
         from .dark import echo_binds, echo_step
 
         # the dark and priced starts trade DL rate for a smaller echo; where no candidate meets every
-        # QoS and none misses the UL one, they miss (P1a), which those starts do not mend (dark.echo_step)
+        # QoS and none misses the UL one, they miss (P1a), which those starts mended at no slot
+        # measured (dark.echo_step)
         starts = best is not None or echo_binds(prob, base, [w for _, w, _ in found])
         dark_best, dark_obj, dark_hist, need_fallback = echo_step(prob, rng, polish, starts=starts)
     if dual_powers is None and found:  # no feasible candidate: still the DL optimum's dual powers

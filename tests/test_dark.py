@@ -126,5 +126,4 @@ def test_dark_and_priced_starts_are_skipped_only_where_they_cannot_mend_what_the
         assert dark_starts(prob, np.random.default_rng(0)) == []
     else:
         assert calls[0], "some dark or priced start meets every constraint here"
-    base = at.beamforming.steps.update_receivers(prob, at.beamforming.steps.initial_beams(prob, "rzf"))
-    assert not real_binds(prob, base, [])
+    assert not real_binds(prob, [])

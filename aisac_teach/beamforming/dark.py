@@ -121,20 +121,16 @@ def dark_starts(prob: SlotProblem, rng, n_explore: int = 128, n_local: int = 12,
     return starts
 
 
-def echo_binds(prob: SlotProblem, base: VectorBeams, beams) -> bool:
-    """Whether the dual search's DL beams miss the echo QoS: some of ``beams`` ((K, Q) each) fails a UL floor (12c).
+def echo_binds(prob: SlotProblem, points) -> bool:
+    """Whether the dual search's DL beams miss the echo QoS: some of ``points`` fails a UL floor (12c).
 
-    Each is taken without sensing beams, with the receivers of ``base`` updated to it
-    (:func:`aisac_teach.beamforming.steps.update_receivers`).  False when ``beams`` is empty:
-    then the dual search found no beams that meet the DL floors (12b) under the power budget,
-    and the dark and priced starts search subsets of the same beams.
+    ``points``: the dual search's candidates, each without sensing beams and with the receivers
+    updated to it (:func:`aisac_teach.beamforming.steps.update_receivers`), as fast builds them
+    (an iterable: the first miss decides).  False when there are none: then the dual search found
+    no beams that meet the DL floors (12b) under the power budget, and the dark and priced starts
+    search subsets of the same beams.
     """
-    for w in beams:
-        x = base.copy()
-        x.w, x.r = w, np.zeros_like(base.r)
-        if np.any(prob.state(update_receivers(prob, x)).slack_ul < 0):
-            return True
-    return False
+    return any(np.any(prob.state(x).slack_ul < 0) for x in points)
 
 
 def echo_step(prob: SlotProblem, rng, polish, starts: bool = True):

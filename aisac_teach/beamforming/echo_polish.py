@@ -84,20 +84,29 @@ class _ScaledBeamModel(_BeamModel):
         return y
 
 
-def _slsqp_round(prob: SlotProblem, x: VectorBeams, st_x, max_iter: int, ftol: float):
+#: How far from the feasible set (relative slack) an SLSQP iterate of the polish still counts towards
+#: its patience: the iterates that left it by more are on their way back (:func:`_slsqp_round`).
+_NEAR = 1e-4
+
+
+def _slsqp_round(prob: SlotProblem, x: VectorBeams, st_x, max_iter: int, ftol: float, patience: int):
     """One SLSQP run in the echo-scaled coordinates of x's combiners: the best feasible iterate above x, or None.
 
-    :func:`aisac_teach.beamforming.polish.beam_polish` in those coordinates, with no patience
-    (each round runs its ``max_iter`` iterations) and any gain kept.
+    :func:`aisac_teach.beamforming.polish.beam_polish` in those coordinates, any gain kept.  It
+    stops after ``patience`` iterates near the feasible set (within ``_NEAR``) without a new best,
+    counted from the first new best: SLSQP's iterates first leave the feasible set, for up to 300
+    iterations at the printed-model echo slots of ``bench_beamforming.py --seed 1``, and once they
+    are back each new best comes within a few iterations of the last; after the last one they stay
+    feasible, or within 1e-4 of it, and gain nothing (traced in :func:`echo_polish`'s docstring).
     """
-    out = beam_polish(prob, x, max_iter=max_iter, tol=0.0, ftol=ftol, state=st_x, patience=max_iter + 1,
+    out = beam_polish(prob, x, max_iter=max_iter, tol=0.0, ftol=ftol, state=st_x, patience=patience, near=_NEAR,
                       model=_ScaledBeamModel(prob, x, echo_metric(prob, x)))
     return None if out is None else out[0]
 
 
 @single_blas_thread
 def echo_polish(prob: SlotProblem, x: VectorBeams, rounds: int = 2, max_iter: int = 400, tol: float = 1e-5,
-                ftol: float = 1e-12):
+                ftol: float = 1e-12, patience: int = 50):
     """x polished by SLSQP on all beams in echo-scaled coordinates (psi = 1, ``ul_qos="echo"``): ``(beams, history)``.
 
     Up to ``rounds`` rounds, each: the power step
@@ -129,7 +138,7 @@ def echo_polish(prob: SlotProblem, x: VectorBeams, rounds: int = 2, max_iter: in
             if st_p.feasible and st_p.objective_nats > st.objective_nats:
                 x, st = p, st_p
                 hist.append(st.objective_nats)
-        y = _slsqp_round(prob, x, st, max_iter, ftol)
+        y = _slsqp_round(prob, x, st, max_iter, ftol, patience)
         if y is None:
             break
         z, st_y = update_receivers(prob, y), prob.state(y)

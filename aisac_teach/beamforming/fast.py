@@ -178,15 +178,20 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
         return polish_start(prob, x, log, constrained=constrained, polish_iter=polish_iter,
                             constrained_iter=constrained_iter, beam_rounds=beam_rounds, tol=tol, socp_tol=socp_tol)
 
-    for value, w, t_dual in found:
+    points = {}  # candidate i's point: built once, for step 2, echo_binds and phase 1's start
+
+    def point(i):
+        if i not in points:
+            points[i] = _dual_point(prob, base, found[i][1])
+        return points[i]
+
+    for i, (value, _, t_dual) in enumerate(found):
         if any(abs(value - s) <= 1e-6 * abs(value) for s in seen):
             continue
         seen.append(value)
         if len(seen) > (n_polish if prob.psi else 1):
             break
-        x = base.copy()
-        x.w, x.r = w, np.zeros_like(base.r)
-        x, hist, _ = polish(update_receivers(prob, x))
+        x, hist, _ = polish(point(i))
         ok, obj = _better(prob, x, best_obj)
         if ok:
             best, best_obj, best_hist, dual_powers = x, obj, hist, _simplex(t_dual)
@@ -200,7 +205,7 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
         # the dark and priced starts trade DL rate for a smaller echo; where no candidate meets every
         # QoS and none misses the UL one, they miss (P1a), which those starts mended at no slot
         # measured (dark.echo_step)
-        starts = best is not None or echo_binds(prob, base, [w for _, w, _ in found])
+        starts = best is not None or echo_binds(prob, (point(i) for i in range(len(found))))
         dark_best, dark_obj, dark_hist, need_fallback = echo_step(prob, rng, polish, starts=starts)
     if dual_powers is None and found:  # no feasible candidate: still the DL optimum's dual powers
         dual_powers = _simplex(found[0][2])
@@ -211,18 +216,11 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
         # meet it, and phase 1 (SOCPs) would only spend time finding that out.
         log.notes.append("psi = 0: the UL QoS (P1c) fails with the MVDR combiners, which maximise every "
                          "UL SINR: no beams meet it")
-        closest = base.copy()
-        closest.w = found[0][1]
-        closest = update_receivers(prob, closest)
+        closest = _dual_point(prob, base, found[0][1], base.r)
     elif best is None and need_fallback:
         fell_back = True
         log.notes.append("no dual-search candidate met every QoS: phase 1 and the constrained ascent")
-        start = None
-        if found:
-            start = base.copy()
-            start.w, start.r = found[0][1], np.zeros_like(base.r)
-            start = update_receivers(prob, start)
-        x0, ok = phase_one(prob, log, start=start)
+        x0, ok = phase_one(prob, log, start=point(0) if found else None)
         if ok:
             best, best_hist, alt = _climb(prob, x0, log, constrained, fallback_iter, handover_iter, polish_iter,
                                           beam_rounds, tol, socp_tol)
@@ -243,9 +241,7 @@ def solve_fast(prob: SlotProblem, *, rng=None, n_explore: int = 512, n_local: in
         if not ok:
             closest = x0
             if closest is None and found:
-                closest = base.copy()
-                closest.w = found[0][1]
-                closest = update_receivers(prob, closest)
+                closest = _dual_point(prob, base, found[0][1], base.r)
             elif closest is None:
                 closest = base
     runner_up = None
@@ -392,6 +388,13 @@ def _equal_power_start(prob: SlotProblem):
         if prob.state(x).feasible:
             return x
     return None
+
+
+def _dual_point(prob: SlotProblem, base, w, r=None):
+    """The point with DL beams ``w`` (K, Q), sensing beams ``r`` (default none) and ``base``'s receivers updated to them."""
+    x = base.copy()
+    x.w, x.r = w, np.zeros_like(base.r) if r is None else r
+    return update_receivers(prob, x)
 
 
 def _better(prob: SlotProblem, x, incumbent_obj):

@@ -162,7 +162,7 @@ class _BeamModel:
 
 @single_blas_thread
 def beam_polish(prob: SlotProblem, x: VectorBeams, max_iter: int = 400, tol: float = 1e-7, ftol: float = 1e-10,
-                state=None, patience: int = 150, model=None):
+                state=None, patience: int = 150, model=None, near: float | None = None):
     """x polished by SLSQP on all beams (exact gradients, V and U fixed): ``(beams, objective_nats)``, or None.
 
     Returns the best SLSQP iterate that meets every constraint of :meth:`SlotProblem.state` and its
@@ -176,12 +176,16 @@ def beam_polish(prob: SlotProblem, x: VectorBeams, max_iter: int = 400, tol: flo
     improvements), on the 50 polished slots of ``benchmarks/audit_fast.py --seed 11`` and
     ``bench_beamforming.py --seed 0``; where they never come back (printed sensing channel,
     ``ul_qos="echo"``) the other 250 iterations of the limit gained nothing and cost 1-3 s.
+    ``near`` (None: the rule above): the patience starts at the first new best and counts only the
+    iterates within ``near`` of the feasible set (every relative slack >= -``near``), so that
+    SLSQP's way back from an excursion does not count (the echo-scaled polish,
+    :func:`aisac_teach.beamforming.echo_polish.echo_polish`).
     """
     model = _BeamModel(prob, x) if model is None else model
     st_x = prob.state(x) if state is None else state
     scale = max(abs(st_x.objective_nats), 1.0)
     best = [st_x.objective_nats, None]
-    since = [0]  # iterations since the last new best
+    since = 0  # the iterations since the last new best that count towards the patience
     memo = {}
 
     def ev(z):
@@ -205,8 +209,12 @@ def beam_polish(prob: SlotProblem, x: VectorBeams, max_iter: int = 400, tol: flo
         return False
 
     def each_iterate(z):
-        since[0] = 0 if keep(z) else since[0] + 1
-        if since[0] >= patience:
+        nonlocal since
+        if keep(z):
+            since = 0
+        elif near is None or (best[1] is not None and ev(z)[2].min() >= -near):
+            since += 1
+        if since >= patience:
             raise StopIteration  # SLSQP ends with its current iterate
 
     z = minimize_slsqp(lambda z: (-ev(z)[0] / scale, -ev(z)[1] / scale), model.pack(x),

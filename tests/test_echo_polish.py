@@ -10,7 +10,8 @@ import pytest
 import aisac_teach as at
 from aisac_teach.beamforming.echo_polish import _ScaledBeamModel, echo_metric, echo_polish
 from aisac_teach.beamforming.feasibility import phase_one
-from aisac_teach.beamforming.polish import _BeamModel
+from aisac_teach.beamforming import polish as polish_module
+from aisac_teach.beamforming.polish import _BeamModel, beam_polish
 
 from test_powers import beams_with_sensing, slot
 
@@ -67,6 +68,52 @@ def test_polish_from_phase_one_is_feasible_monotone_and_beyond_a_long_socp_climb
     assert hist[-1] > 54.69
     m = at.evaluate(sc, q, prob.to_beams(y), 1)  # the independent model agrees
     assert m.feasible and m.throughput == pytest.approx(hist[-1] / np.log(2), rel=1e-9)
+
+
+def test_the_patience_counts_from_the_first_gain_and_only_near_the_feasible_set(monkeypatch):
+    """At this slot SLSQP's iterates from phase 1's point stay out of the feasible set for more than 50 iterations.
+
+    Counted from the start, a patience of 50 stops them before they come back (nothing gained);
+    counted as echo_polish counts it, the run ends at the point of a run without patience, in
+    fewer than half its iterations, and so does the whole polish.
+    """
+    _, _, prob = _creeping_slot()
+    x0, _ = phase_one(prob)
+    st = prob.state(x0)
+    iterations = []
+    real = polish_module.minimize_slsqp
+
+    def counting(*args, callback, **kwargs):
+        n = [0]
+
+        def each(z):
+            n[0] += 1
+            callback(z)
+        try:
+            return real(*args, callback=each, **kwargs)
+        finally:
+            iterations.append(n[0])
+
+    monkeypatch.setattr(polish_module, "minimize_slsqp", counting)
+
+    def run(**patience):
+        iterations.clear()
+        out = beam_polish(prob, x0, max_iter=400, tol=0.0, ftol=1e-12, state=st,
+                          model=_ScaledBeamModel(prob, x0, echo_metric(prob, x0)), **patience)
+        return (None if out is None else out[1]), iterations[0]
+
+    assert run(patience=50) == (None, 50)
+    full, n_full = run(patience=401)
+    near, n_near = run(patience=50, near=1e-4)
+    assert n_full == 400 and n_near < n_full / 2 and near == pytest.approx(full, rel=1e-12)
+    assert near > st.objective_nats + 20.0
+    iterations.clear()
+    _, hist = echo_polish(prob, x0)
+    n_default = sum(iterations)
+    iterations.clear()
+    _, hist_full = echo_polish(prob, x0, patience=401)
+    assert sum(iterations) == 800 and n_default < 400
+    assert hist[-1] == pytest.approx(hist_full[-1], rel=1e-8)
 
 
 def test_fast_is_within_2_percent_of_its_own_climb_run_longer_on_an_echo_slot():

@@ -120,7 +120,18 @@ def echo_polish(prob: SlotProblem, x: VectorBeams, rounds: int = 2, max_iter: in
     finds no feasible iterate above its start; from the starts of
     :func:`aisac_teach.beamforming.dark.echo_step` on the 28 feasible printed echo slots of
     ``benchmarks/bench_beamforming.py --seed 1``, 4 rounds instead of 2 gained at most 0.024 % for
-    1.4x the time, 1 round instead of 2 lost up to 5.9 %.  ``history``: the objective (nats) at x and after
+    1.4x the time, 1 round instead of 2 lost up to 5.9 %.
+
+    ``patience`` (50): an SLSQP round stops after that many iterates within 1e-4 of the feasible set
+    without a new best, counted from its first new best (:func:`_slsqp_round`).  Traced on the echo
+    slots of ``bench_beamforming.py --psi 1 --seed 1`` (58 rounds under the printed model, 77 under
+    the radar model, each run to ``max_iter`` or SLSQP's own stop), the rounds went on for up to 370
+    iterations after their last new best; this rule leaves out 41 % of the iterations and gives up at
+    most 4e-9 of a round's final objective (relative).  Counting every iterate from the first new
+    best gave up 35 % of one (printed slot 4, whose iterates left the feasible set for 128
+    iterations after a first small gain); counting from the start, as
+    :func:`~aisac_teach.beamforming.polish.beam_polish` does, stops before any gain where they stay
+    out longer than the patience (``tests/test_echo_polish.py``).  ``history``: the objective (nats) at x and after
     every kept step.  x must meet every constraint; the returned beams do too, and are x itself
     when nothing gains.
     """

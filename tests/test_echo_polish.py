@@ -98,8 +98,13 @@ def test_the_patience_counts_from_the_first_gain_and_only_near_the_feasible_set(
 
     def run(**patience):
         iterations.clear()
-        out = beam_polish(prob, x0, max_iter=400, tol=0.0, ftol=1e-12, state=st,
+        trace = []
+        out = beam_polish(prob, x0, max_iter=400, tol=0.0, ftol=1e-12, state=st, trace=trace,
                           model=_ScaledBeamModel(prob, x0, echo_metric(prob, x0)), **patience)
+        assert len(trace) == iterations[0]  # one entry per iterate: (new best?, least slack, best so far)
+        # SLSQP's last iterate is checked once more after the loop (it may gain in the last digits)
+        assert trace[-1][2] == pytest.approx(st.objective_nats if out is None else out[1], rel=1e-12)
+        assert all(t[0] == (t[2] > u[2]) for u, t in zip([(False, 0.0, st.objective_nats)] + trace, trace))
         return (None if out is None else out[1]), iterations[0]
 
     assert run(patience=50) == (None, 50)

@@ -162,7 +162,7 @@ class _BeamModel:
 
 @single_blas_thread
 def beam_polish(prob: SlotProblem, x: VectorBeams, max_iter: int = 400, tol: float = 1e-7, ftol: float = 1e-10,
-                state=None, patience: int = 150, model=None, near: float | None = None):
+                state=None, patience: int = 150, model=None, near: float | None = None, trace: list | None = None):
     """x polished by SLSQP on all beams (exact gradients, V and U fixed): ``(beams, objective_nats)``, or None.
 
     Returns the best SLSQP iterate that meets every constraint of :meth:`SlotProblem.state` and its
@@ -179,7 +179,9 @@ def beam_polish(prob: SlotProblem, x: VectorBeams, max_iter: int = 400, tol: flo
     ``near`` (None: the rule above): the patience starts at the first new best and counts only the
     iterates within ``near`` of the feasible set (every relative slack >= -``near``), so that
     SLSQP's way back from an excursion does not count (the echo-scaled polish,
-    :func:`aisac_teach.beamforming.echo_polish.echo_polish`).
+    :func:`aisac_teach.beamforming.echo_polish.echo_polish`).  ``trace``: a list to which each
+    iterate's ``(new best?, least relative slack, best objective so far)`` is appended
+    (``benchmarks/study_echo_patience.py``).
     """
     model = _BeamModel(prob, x) if model is None else model
     st_x = prob.state(x) if state is None else state
@@ -210,7 +212,10 @@ def beam_polish(prob: SlotProblem, x: VectorBeams, max_iter: int = 400, tol: flo
 
     def each_iterate(z):
         nonlocal since
-        if keep(z):
+        kept = keep(z)
+        if trace is not None:
+            trace.append((kept, float(ev(z)[2].min()), best[0]))
+        if kept:
             since = 0
         elif near is None or (best[1] is not None and ev(z)[2].min() >= -near):
             since += 1

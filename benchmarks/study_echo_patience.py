@@ -113,15 +113,15 @@ def main(argv=None) -> None:
     rounds = traced_rounds(slots, a.sensing_model)
     rows = replay(rounds, patiences, a.near)
     iterations = sum(len(r["trace"]) for r in rounds)
-    after_last = [len(r["trace"]) - max((i for i, t in enumerate(r["trace"], 1) if t[0]), default=0)
-                  for r in rounds]
+    gains = [[i for i, t in enumerate(r["trace"], 1) if t[0]] for r in rounds]
+    after_last = sorted(len(r["trace"]) - g[-1] for r, g in zip(rounds, gains) if g)
     cmd = " ".join(["python", "benchmarks/study_echo_patience.py"] + (argv if argv is not None else sys.argv[1:]))
     lines = ["# When the echo-scaled polish's SLSQP rounds can stop", "",
              f"`{cmd}` on {platform.machine()}, {cpu_model()}: {len(slots)} echo slots "
              f"(sensing model {a.sensing_model}), {len(rounds)} SLSQP rounds of the echo-scaled polish, "
-             f"{iterations} iterations, run without patience; after their last new best (their start, where none) the rounds ran "
-             f"up to {max(after_last, default=0)} more iterations (median "
-             f"{sorted(after_last)[len(after_last) // 2] if after_last else 0}).", "",
+             f"{iterations} iterations, run without patience; {len(rounds) - len(after_last)} rounds found no "
+             f"new best, the others ran up to {max(after_last, default=0)} iterations after their last one "
+             f"(median {after_last[len(after_last) // 2] if after_last else 0}).", "",
              "| rule | patience | iterations left out | rounds stopping below their best | largest shortfall |",
              "| --- | --- | --- | --- | --- |"]
     lines += [f"| {r['rule']} | {r['patience']} | {r['left_out']:.0%} | {r['rounds_below']} of {len(rounds)} | "

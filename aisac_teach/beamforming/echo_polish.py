@@ -125,9 +125,10 @@ def echo_polish(prob: SlotProblem, x: VectorBeams, rounds: int = 2, max_iter: in
     ``patience`` (50): an SLSQP round stops after that many iterates within 1e-4 of the feasible set
     without a new best, counted from its first new best (:func:`_slsqp_round`).  Traced on the echo
     slots of ``bench_beamforming.py --psi 1 --seed 1`` (58 rounds under the printed model, 77 under
-    the radar model, each run to ``max_iter`` or SLSQP's own stop), the rounds went on for up to 370
+    the radar model, each run to ``max_iter`` or SLSQP's own stop), the rounds went on for up to 374
     iterations after their last new best; this rule leaves out 41 % of the iterations and gives up at
-    most 4e-9 of a round's final objective (relative).  Counting every iterate from the first new
+    most 4e-9 of a round's final objective (relative; ``benchmarks/study_echo_patience.py``,
+    ``benchmarks/results/study_echo_patience*.md``).  Counting every iterate from the first new
     best gave up 35 % of one (printed slot 4, whose iterates left the feasible set for 128
     iterations after a first small gain); counting from the start, as
     :func:`~aisac_teach.beamforming.polish.beam_polish` does, stops before any gain where they stay

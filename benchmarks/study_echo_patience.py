@@ -62,19 +62,19 @@ def shortfall(trace, start_obj: float, n: int) -> float:
     return (best_all - best_n) / max(abs(best_all), 1.0)
 
 
-def traced_rounds(slots, sensing_model: str) -> list[dict]:
+def traced_rounds(slots) -> list[dict]:
     """Every SLSQP round of the echo-scaled polish on the slots, run without patience: ``{"start", "trace"}`` each."""
     ns: dict = {"__name__": "study_worker"}
     exec(WORKER, ns)
     rounds: list[dict] = []
 
-    def untimed_round(prob, x, **kwargs):
+    def round_to_its_end(prob, x, **kwargs):
         kwargs["patience"] = kwargs["max_iter"] + 1  # no patience: the round as it would run to its end
         kwargs.pop("near", None)
         rounds.append({"start": kwargs["state"].objective_nats, "trace": []})
         return beam_polish(prob, x, trace=rounds[-1]["trace"], **kwargs)
 
-    with mock.patch.object(echo_polish_module, "beam_polish", untimed_round):
+    with mock.patch.object(echo_polish_module, "beam_polish", round_to_its_end):
         for s in slots:
             sc, q = ns["make"](s)
             try:
@@ -110,7 +110,7 @@ def main(argv=None) -> None:
     if any(p < 1 for p in patiences) or not a.near > 0:
         ap.error("--patience takes whole numbers >= 1 and --near a number > 0")
     slots = select_slots(a.slots, a.seed, "echo", a.sensing_model)
-    rounds = traced_rounds(slots, a.sensing_model)
+    rounds = traced_rounds(slots)
     rows = replay(rounds, patiences, a.near)
     iterations = sum(len(r["trace"]) for r in rounds)
     gains = [[i for i, t in enumerate(r["trace"], 1) if t[0]] for r in rounds]

@@ -98,3 +98,76 @@ def test_objective_value_is_the_surrogate_at_the_solution():
                       - np.real(np.einsum("ka,ab,kb->", w.conj(), Phi, w))
                       - np.real(np.einsum("ja,ab,jb->", r.conj(), Phi, r)))
     assert value == pytest.approx(surrogate, rel=1e-6)
+
+
+_POINTS = [("paper", True, True, 100.0, (10, 10), 0), ("radar", True, True, 250.0, (3, 16), 5),
+           ("radar", False, True, 100.0, (10, 10), 0), ("paper", True, False, 250.0, (3, 16), 5)]
+
+
+def test_dl_cones_left_out_and_added_where_broken_give_the_whole_step(monkeypatch):
+    """``dl_first``: a relaxation whose optimum meets the cones left out is the whole step's optimum; broken cones join."""
+    solves = []
+    real = socp_direct._solve_step
+
+    def counted(prob, beta, Phi, Fw, sens, dl_cones):
+        solves.append(list(dl_cones))
+        return real(prob, beta, Phi, Fw, sens, dl_cones)
+
+    monkeypatch.setattr(socp_direct, "_solve_step", counted)
+    re_solved = solved = 0
+    for model, echo, sensing, altitude_m, cell, seed in _POINTS:
+        prob, x = _point(model, "echo" if echo else "clean", altitude_m, cell, seed)
+        beta, Phi = steps.fp_auxiliaries(prob, x)
+        Fw = steps._echo_weights(prob, x) if echo else None
+        sens = steps._sensing_data(prob, x) if sensing else None
+        whole = solve_surrogate_step(prob, beta, Phi, Fw, sens)
+        if whole[0] is None:  # an infeasible step stays infeasible: the cones join until all are in
+            assert solve_surrogate_step(prob, beta, Phi, Fw, sens, dl_first=[])[0] is None
+            continue
+        solved += 1
+        for first in ([], [0], list(range(1, prob.K))):
+            solves.clear()
+            w, r, status, value, _ = solve_surrogate_step(prob, beta, Phi, Fw, sens, dl_first=first)
+            assert w is not None, status
+            assert value == pytest.approx(whole[3], rel=1e-6, abs=1e-8)
+            assert all(socp_direct._dl_cone_met(prob, w, r, k, rtol=1e-7) for k in range(prob.K))
+            y = x.copy()
+            y.w, y.r = w, r
+            assert np.all(prob.state(y).sinr_dl >= prob.gamma_dl * (1 - 1e-5))
+            assert solves[0] == sorted(first)  # the first solve has exactly the cones asked for
+            assert all(set(a) < set(b) for a, b in zip(solves, solves[1:]))  # each re-solve adds cones
+            re_solved += len(solves) > 1
+    assert solved >= 2 and re_solved > 0  # some relaxation broke a cone left out: the re-solve ran
+
+
+def test_dl_cone_met_reads_the_real_part_of_the_own_term():
+    prob, x = _point("paper", "clean", 100.0, (10, 10), 0)
+    w, r = np.zeros((prob.K, prob.Q), complex), np.zeros((prob.J, prob.Q), complex)
+    assert not socp_direct._dl_cone_met(prob, w, r, 0)  # sqrt(gamma) * 1 > 0 = Re(hd^H w)
+    h = prob.hd[0]
+    need = np.sqrt(prob.gamma_dl)  # no interference: Re(hd_0^H w_0) >= sqrt(gamma)
+    w[0] = 1.01 * need * h / np.vdot(h, h).real
+    assert socp_direct._dl_cone_met(prob, w, r, 0)
+    w[0] = 0.99 * need * h / np.vdot(h, h).real
+    assert not socp_direct._dl_cone_met(prob, w, r, 0)
+    w[0] = 1j * 10 * need * h / np.vdot(h, h).real  # the SINR is met, the cone's phase is not
+    assert not socp_direct._dl_cone_met(prob, w, r, 0)
+
+
+def test_a_failed_relaxation_falls_back_to_every_cone(monkeypatch):
+    prob, x = _point("paper", "echo", 100.0, (10, 10), 0)
+    beta, Phi = steps.fp_auxiliaries(prob, x)
+    calls = []
+    real = socp_direct._solve_step
+
+    def failing_subsets(prob_, beta_, Phi_, Fw, sens, dl_cones):
+        calls.append(list(dl_cones))
+        if len(dl_cones) < prob_.K:
+            return None, None, "InsufficientProgress", None, 0.0
+        return real(prob_, beta_, Phi_, Fw, sens, dl_cones)
+
+    monkeypatch.setattr(socp_direct, "_solve_step", failing_subsets)
+    w, r, status, value, _ = solve_surrogate_step(prob, beta, Phi, dl_first=[1])
+    assert calls == [[1], list(range(prob.K))]
+    assert w is not None and status == "optimal"
+    assert value == pytest.approx(solve_surrogate_step(prob, beta, Phi)[3], rel=1e-12)

@@ -105,14 +105,54 @@ def _dense_rows(A):
     return i, j, A[i, j], A.shape[0]
 
 
-def solve_surrogate_step(prob, beta, Phi, F_weights=None, sensing_data=None):
+def solve_surrogate_step(prob, beta, Phi, F_weights=None, sensing_data=None, dl_first=None):
     """One surrogate W (and R) step; returns ``(w (K, Q), r (J, Q), status, value, solve_time_s)``.
 
     ``F_weights`` (K, J): ``m_kj / budget_k`` of the echo QoS (None: no echo constraint);
     ``sensing_data``: ``(C, Cr, N, const, N2)`` of the linearised (12a) (``steps._sensing_data``), ``N2[j]`` the
     weights ``n_ji`` (J,) (None: no sensing constraint).  ``w`` is None when the solver
     found no solution (``status`` says why).  Solved in the coordinates of :func:`_span_basis`.
+
+    ``dl_first`` (None: every UE): the UEs whose DL cone (12b) the first solve includes.  The
+    step is a convex problem, and one with fewer constraints is a relaxation of it: where the
+    relaxation's optimum meets the cones left out, it is the optimum of the whole step.  So the
+    cones its optimum breaks are added and the step solved again, until none is broken (at most
+    K + 1 solves; a failed solve of a relaxation falls back to every cone).  The DL cones are
+    the costliest rows of the step (each reads every beam): on 253 printed-model echo steps of
+    fast (``benchmarks/bench_beamforming.py --psi 1 --seed 1``, six slots) a solve without any
+    took 2.4 ms against 9.4 ms, and with those of the UEs within 10 % of their floor at the
+    optimum 4.3 ms, every other cone met there (``benchmarks/results/dl_cones.md``).
     """
+    K = prob.K
+    every = list(range(K))
+    cones = every if dl_first is None else sorted({int(k) for k in dl_first})
+    t_total = 0.0
+    while True:
+        w, r, status, value, t = _solve_step(prob, beta, Phi, F_weights, sensing_data, cones)
+        t_total += t
+        if len(cones) == K:
+            return w, r, status, value, t_total
+        if w is None:  # a relaxation that failed: the whole step, as without dl_first
+            cones = every
+            continue
+        broken = [k for k in every if k not in cones and not _dl_cone_met(prob, w, r, k)]
+        if not broken:
+            return w, r, status, value, t_total
+        cones = sorted(set(cones) | set(broken))
+
+
+def _dl_cone_met(prob, w, r, k, rtol: float = 1e-9) -> bool:
+    """Whether beams (w, r) meet UE k's DL cone of (12b): ``||sqrt(gamma) [hd_k^H w_i (i != k), hd_k^H r_j, 1]|| <= Re(hd_k^H w_k)``."""
+    g = prob.hd[k].conj() @ w.T
+    parts = np.delete(g, k)
+    if prob.psi:
+        parts = np.concatenate([parts, prob.hd[k].conj() @ r.T])
+    rhs = np.sqrt(prob.gamma_dl) * np.sqrt(np.sum(np.abs(parts) ** 2) + 1.0)
+    return bool(g[k].real >= rhs * (1.0 - rtol))
+
+
+def _solve_step(prob, beta, Phi, F_weights, sensing_data, dl_cones):
+    """One solve of the step with the DL cones of the UEs ``dl_cones`` only (the rest as in :func:`solve_surrogate_step`)."""
     import clarabel
 
     K, J, psi = prob.K, prob.J, prob.psi
@@ -146,7 +186,7 @@ def solve_surrogate_step(prob, beta, Phi, F_weights=None, sensing_data=None):
     gam = np.sqrt(prob.gamma_dl)
     # (12b): ||sqrt(gamma) [hd_k^H w_i (i != k), hd_k^H r_j, 1]|| <= Re(hd_k^H w_k)
     re_rows = np.hstack([hd.real, hd.imag])  # Re(hd_k^H a) = re_rows[k] . [Re a; Im a]
-    for k in range(K):
+    for k in dl_cones:
         others = np.array([c for c in range(ncol) if c != k])
         m = 2 + 2 * others.size
         ri, ci, vi = _rows_of(np.repeat(hd[k][None, :], others.size, axis=0), others, d)

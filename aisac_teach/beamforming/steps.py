@@ -220,6 +220,14 @@ def _sensing_data(prob: SlotProblem, x: VectorBeams, point: VectorBeams | None =
     return C, Cr, N, const, N2
 
 
+#: The surrogate SOCP step includes at first the DL cones (12b) of the UEs whose relative DL slack at
+#: the point is below this (SINR within 10 % of its floor); the rest join where its optimum breaks them
+#: (:func:`aisac_teach.beamforming.socp_direct.solve_surrogate_step`).  On the printed-model echo
+#: slots of ``benchmarks/bench_beamforming.py --psi 1 --seed 1`` 0.01, 0.1 and 1 took 582, 564 and 544
+#: solves for the 534 steps, and a median slot 1.13x, 1.15x and 1.11x less CPU than every cone.
+_DL_CONES_FIRST = 0.1
+
+
 def socp_wstep(prob: SlotProblem, x: VectorBeams, log: Log | None = None, mode="surrogate", sensing=False,
                echo=None, point: VectorBeams | None = None):
     """One W (and R) step as an SOCP; returns ``(vectors, value)`` or None (log records the status).
@@ -241,7 +249,9 @@ def socp_wstep(prob: SlotProblem, x: VectorBeams, log: Log | None = None, mode="
         from .socp_direct import solve_surrogate_step
 
         beta, Phi = fp_auxiliaries(prob, x)
-        w, r, status, value, t = solve_surrogate_step(prob, beta, Phi, Fw, sens)
+        # the DL cones of the UEs near their floor first; the others only where the step breaks them
+        near = np.flatnonzero(prob.state(x).slack_dl < _DL_CONES_FIRST)
+        w, r, status, value, t = solve_surrogate_step(prob, beta, Phi, Fw, sens, dl_first=near)
         if w is None and "Infeasible" not in status:
             # a numerical stall of the compact form: the same step through cvxpy's (larger) form
             log.statuses.append(f"{mode}:{status}")

@@ -7,7 +7,8 @@ Runs ``method="fast"`` on ``--slots`` random psi = 1 slots of each kind (printed
 radar-model clean QoS, radar-model echo QoS; altitudes, UE drops and cells as in
 ``bench_beamforming.py``), records every constrained step the ascents hand to Clarabel, and then
 solves each recorded step with this tree's ``solve_surrogate_step`` and with the one of the
-checkout at ``--main`` (its module loaded from that file), alternating which goes first.  It
+checkout at ``--main`` (its module loaded from that file; each with the step's ``dl_first``, the
+DL cones fast asks for first, where that version takes it), alternating which goes first.  It
 prints, per kind, the median wall time per step of each (set-up and solve), their ratio, the
 largest relative difference of the surrogate's optimum, and the smallest relative DL SINR slack
 (12b) of each one's beams.  Speed is a ratio within one run, never an absolute threshold.
@@ -17,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
+import inspect
 import json
 import statistics
 import sys
@@ -37,13 +39,13 @@ KINDS = {"printed, echo": ("echo", "paper"), "radar, clean": ("clean", "radar"),
 
 
 def record_steps(slots, ul_qos, model):
-    """Every (prob, beta, Phi, F_weights, sensing_data) that fast hands to the compact SOCP on these slots."""
+    """Every (prob, beta, Phi, F_weights, sensing_data, dl_first) that fast hands to the compact SOCP on these slots."""
     steps = []
     orig = socp_direct.solve_surrogate_step
 
-    def rec(prob, beta, Phi, F_weights=None, sensing_data=None):
-        steps.append((prob, beta, Phi, F_weights, sensing_data))
-        return orig(prob, beta, Phi, F_weights, sensing_data)
+    def rec(prob, beta, Phi, F_weights=None, sensing_data=None, dl_first=None):
+        steps.append((prob, beta, Phi, F_weights, sensing_data, dl_first))
+        return orig(prob, beta, Phi, F_weights, sensing_data, dl_first=dl_first)
 
     socp_direct.solve_surrogate_step = rec
     try:
@@ -78,13 +80,20 @@ def dl_slack(prob, w, r):
     return float(np.min(sig / (g.sum(axis=1) - sig + gr.sum(axis=1) + 1.0) / prob.gamma_dl - 1.0))
 
 
+def solve(mod, step):
+    """``mod.solve_surrogate_step`` on a recorded step, with its ``dl_first`` where that version takes one."""
+    if "dl_first" in inspect.signature(mod.solve_surrogate_step).parameters:
+        return mod.solve_surrogate_step(*step[:5], dl_first=step[5])
+    return mod.solve_surrogate_step(*step[:5])
+
+
 def compare(steps, new, old):
     rows = []
     for i, step in enumerate(steps):
         out = {}
         for label, mod in ((("new", new), ("main", old)) if i % 2 == 0 else (("main", old), ("new", new))):
             t0 = time.perf_counter()
-            w, r, status, value, _ = mod.solve_surrogate_step(*step)
+            w, r, status, value, _ = solve(mod, step)
             out[label] = (time.perf_counter() - t0, w, r, status, value)
         row = {"new_s": out["new"][0], "main_s": out["main"][0], "new_status": out["new"][3], "main_status": out["main"][3]}
         if out["new"][1] is not None and out["main"][1] is not None:

@@ -118,10 +118,12 @@ def solve_surrogate_step(prob, beta, Phi, F_weights=None, sensing_data=None, dl_
     relaxation's optimum meets the cones left out, it is the optimum of the whole step.  So the
     cones its optimum breaks are added and the step solved again, until none is broken (at most
     K + 1 solves; a failed solve of a relaxation falls back to every cone).  The DL cones are
-    the costliest rows of the step (each reads every beam): on 253 printed-model echo steps of
-    fast (``benchmarks/bench_beamforming.py --psi 1 --seed 1``, six slots) a solve without any
-    took 2.4 ms against 9.4 ms, and with those of the UEs within 10 % of their floor at the
-    optimum 4.3 ms, every other cone met there (``benchmarks/results/dl_cones.md``).
+    the costliest rows of the step: each reads every beam, so they couple all of them in
+    Clarabel's factorisation.  Started with the cones fast asks for (``steps._DL_CONES_FIRST``),
+    every constrained step of fast on ``benchmarks/bench_socp_step.py --slots 3 --seed 0``'s slots
+    took 1.68x less time than with every cone under the printed model with the echo QoS (104
+    steps), 1.43x under the radar model with the clean QoS (13) and 2.05x with the echo QoS (12),
+    the optimum the same to 4e-9 (``benchmarks/results/socp_step_dl_cones.md``).
     """
     K = prob.K
     every = list(range(K))

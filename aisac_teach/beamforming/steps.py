@@ -222,9 +222,10 @@ def _sensing_data(prob: SlotProblem, x: VectorBeams, point: VectorBeams | None =
 
 #: The surrogate SOCP step includes at first the DL cones (12b) of the UEs whose relative DL slack at
 #: the point is below this (SINR within 10 % of its floor); the rest join where its optimum breaks them
-#: (:func:`aisac_teach.beamforming.socp_direct.solve_surrogate_step`).  On the printed-model echo
-#: slots of ``benchmarks/bench_beamforming.py --psi 1 --seed 1`` 0.01, 0.1 and 1 took 582, 564 and 544
-#: solves for the 534 steps, and a median slot 1.13x, 1.15x and 1.11x less CPU than every cone.
+#: (:func:`aisac_teach.beamforming.socp_direct.solve_surrogate_step`), which takes a second solve.  A
+#: step moves a UE's SINR little, so a UE far above its floor at the point stays above it at the
+#: step's optimum: a median printed-model echo slot took 1.16x less CPU than with every cone
+#: (``benchmarks/results/dl_cones31_echo.md``).
 _DL_CONES_FIRST = 0.1
 
 

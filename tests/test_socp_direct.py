@@ -171,3 +171,25 @@ def test_a_failed_relaxation_falls_back_to_every_cone(monkeypatch):
     assert calls == [[1], list(range(prob.K))]
     assert w is not None and status == "optimal"
     assert value == pytest.approx(solve_surrogate_step(prob, beta, Phi)[3], rel=1e-12)
+
+
+@pytest.mark.parametrize("model,ul_qos", [("paper", "echo"), ("radar", "echo"), ("radar", "clean")])
+def test_socp_wstep_is_the_whole_step_whichever_dl_cones_come_first(monkeypatch, model, ul_qos):
+    """fast's step (``steps.socp_wstep``) with no DL cone first, the near ones (the default), or all: the same step."""
+    prob, x = _point(model, ul_qos, 100.0, (10, 10), 0)
+    out = {}
+    for label, first in (("none", -np.inf), ("default", steps._DL_CONES_FIRST), ("all", np.inf)):
+        monkeypatch.setattr(steps, "_DL_CONES_FIRST", first)
+        log = steps.Log()
+        res = steps.socp_wstep(prob, x, log, mode="surrogate", sensing=True)
+        out[label] = None if res is None else res[1]
+        if res is None:  # the printed-model echo step here: (12c) and (12a) leave nothing
+            assert log.statuses == ["surrogate:PrimalInfeasible"], label
+            continue
+        y, value = res
+        assert np.all(prob.state(y).sinr_dl >= prob.gamma_dl * (1 - 1e-6)), label
+    if out["all"] is None:
+        assert out["none"] is None and out["default"] is None
+        return
+    assert out["none"] == pytest.approx(out["all"], rel=1e-7)
+    assert out["default"] == pytest.approx(out["all"], rel=1e-7)

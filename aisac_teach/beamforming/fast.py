@@ -13,7 +13,8 @@ The same problem as the paper's Alg. 4, computed differently:
   bisection on the power budget; when a QoS constraint binds, the same step is
   an SOCP in a compact real form handed to Clarabel directly
   (:mod:`aisac_teach.beamforming.socp_direct`, in the span of the channels' directions: 1.7-2.5x
-  faster than its previous form, which was 3-5x faster than cvxpy's);
+  faster than its previous form, which was 3-5x faster than cvxpy's; the DL cones (12b) of UEs more
+  than 10 % above their floor join only where the step's optimum breaks them, 1.4-2.1x less time a step);
 * the sensing QoS (P1a) is a constraint, never slack hoped for: every SOCP step
   keeps it through its tangent (:func:`aisac_teach.beamforming.steps.socp_wstep`), so a
   feasible point stays feasible; dedicated sensing beams R enter the SOCP steps and stay

@@ -29,6 +29,11 @@ all Q coordinates, the quadratic through auxiliaries ``y_c = L^H z_c`` and their
 had 438, 658, 15 and 10056, and cvxpy's form 775 variables, 1679 rows and 270 cones; a step
 takes 1.7-2.5x less time than in the previous form, which took 3-5x less than through cvxpy
 (``benchmarks/results/socp_step_span.md``, ``socp_step.md``).
+The DL cones are the costliest rows: each reads every beam, so together they couple all of them
+in Clarabel's factorisation.  fast's steps start with the cones of the UEs near their floor only
+(``dl_first``) and add those the optimum breaks, which is exact: the step is convex, and a
+relaxation's optimum that meets the constraints left out is the optimum of the whole
+(:func:`solve_surrogate_step`; 1.4-2.1x less time a step, ``benchmarks/results/socp_step_dl_cones.md``).
 The phase-1 modes (rare: once per slot at most) stay in :mod:`aisac_teach.beamforming.socp`.
 """
 
